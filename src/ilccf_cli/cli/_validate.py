@@ -1,0 +1,97 @@
+"""``ilccf validate`` and ``ilccf schema``."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from ilccf_cli.cli._app import app, console, handle_errors
+from ilccf_cli.config import ExperimentConfig, load_experiment
+from ilccf_cli.learning import (
+    discrete_zeros,
+    natural_frequency_damping,
+    sampled_data_loop,
+    surrogate_loop,
+    zoh_loop,
+)
+from ilccf_cli.simulation import build_scenario
+
+ExperimentArg = Annotated[
+    Path, typer.Argument(help="Experiment TOML (configs/experiments/...).", show_default=False)
+]
+
+
+@app.command()
+@handle_errors
+def validate(experiment: ExperimentArg) -> None:
+    """Load an experiment and everything it references, build the path and print a summary."""
+    loaded = load_experiment(experiment)
+    scenario = build_scenario(loaded)
+    robot, path = scenario.true_robot, scenario.path
+    ts = scenario.ts
+    wn, zeta = natural_frequency_damping(scenario.kp, scenario.kd)
+    zoh = zoh_loop(scenario.kp, scenario.kd, ts)
+    sampled = sampled_data_loop(scenario.kp, scenario.kd, ts, scenario.servo_ticks)
+    zeros = {
+        "zoh": discrete_zeros(zoh),
+        "sampled": discrete_zeros(sampled),
+        "surrogate": discrete_zeros(surrogate_loop(sampled)),
+    }
+
+    console.print(f"[bold]{loaded.config.name}[/]  {loaded.config.description}")
+    for label, file in (("robot", loaded.robot_file), ("URDF", loaded.urdf_file), ("path", loaded.path_file)):
+        console.print(f"  {label:5} {os.path.normpath(file)}")
+    joints = Table(
+        title=f"Closed loop per joint (Kp 1/s², Kd 1/s, ωn rad/s); discrete zeros at Ts = "
+        f"{ts * 1e3:g} ms",
+        caption="zoh: the paper's design model · sampled: servo at the learning rate · "
+        "surrogate: R1",
+    )
+    for column in ("joint", "Kp", "Kd", "ωn", "ζ", *zeros):
+        joints.add_column(column, justify="right", no_wrap=True)
+    for j, name in enumerate(robot.joint_names):
+        joints.add_row(
+            name,
+            f"{scenario.kp[j]:g}",
+            f"{scenario.kd[j]:g}",
+            f"{wn[j]:.2f}",
+            f"{zeta[j]:.4f}",
+            *(f"{z[j].real + 0.0:+.5f}" for z in zeros.values()),
+        )
+    console.print(joints)
+
+    f = loaded.path.feedrate
+    fr = path.feedrate
+    summary = Table(title="Path", show_header=False)
+    summary.add_column("quantity")
+    summary.add_column("value", justify="right")
+    summary.add_column("limit", justify="right")
+    summary.add_row("length", f"{fr.s[-1] * 1e3:.5f} mm", "")
+    summary.add_row("period", f"{fr.period:.4f} s", "")
+    summary.add_row("samples T", f"{fr.samples}", "")
+    summary.add_row("peak feedrate", f"{np.max(np.abs(fr.v)) * 1e3:.4f} mm/s", f"{f.v_max_mm_s:g}")
+    summary.add_row("peak acceleration", f"{np.max(np.abs(fr.a)) * 1e3:.4f} mm/s²", f"{f.a_max_mm_s2:g}")
+    summary.add_row("peak jerk", f"{np.max(np.abs(fr.jerk())) * 1e3:.4f} mm/s³", f"{f.j_max_mm_s3:g}")
+    summary.add_row("IK residual max", f"{np.max(path.ik_residual):.2e}", "1e-10")
+    summary.add_row("σmin constraint Jacobian", f"{np.min(path.sigma_min):.4f}", "row-normalised")
+    summary.add_row("servo", f"{scenario.servo_ticks} tick(s) per sample", "")
+    console.print(summary)
+    learning = loaded.config.learning
+    reg = loaded.config.regulator
+    console.print(
+        f"learning: design [bold]{learning.design}[/], {learning.iterations} iterations, "
+        f"start {learning.start}; regulator [bold]{reg.kind}[/]"
+    )
+    console.print("[green]valid[/]")
+
+
+@app.command()
+def schema() -> None:
+    """Print the JSON Schema of the experiment config."""
+    typer.echo(json.dumps(ExperimentConfig.model_json_schema(), indent=2))

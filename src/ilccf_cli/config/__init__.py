@@ -1,0 +1,14 @@
+"""Experiment, robot, path and regulator configs: TOML files validated by pydantic models."""
+
+from ilccf_cli.config._load import LoadedExperiment, check_joint_count, load_experiment, resolve
+from ilccf_cli.config._models import ExperimentConfig, PathConfig, RobotConfig
+
+__all__ = [
+    "ExperimentConfig",
+    "LoadedExperiment",
+    "PathConfig",
+    "RobotConfig",
+    "check_joint_count",
+    "load_experiment",
+    "resolve",
+]

@@ -1,0 +1,228 @@
+"""Pydantic models of the robot, path and experiment TOML files.
+
+Every model forbids unknown keys and describes every field; `ilccf schema` prints the JSON Schema.
+Units are in the field names where they are not SI (``radius_mm``).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+
+class Strict(BaseModel):
+    """Base of every config model: unknown keys are errors, values are frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _positive(values: list[float], name: str) -> list[float]:
+    bad = [v for v in values if not v > 0.0]
+    if bad:
+        raise ValueError(f"every {name} must be positive, found {bad[0]!r}")
+    return values
+
+
+# --- robot --------------------------------------------------------------------------------------
+class Gains(Strict):
+    """PD gains of the computed-torque loop, u = -Kp q - Kd qdot + Kp r (SPEC eq. 3)."""
+
+    kp: list[float] = Field(description="Diagonal of Kp, one per joint, 1/s^2.")
+    kd: list[float] = Field(description="Diagonal of Kd, one per joint, 1/s.")
+
+    @field_validator("kp", "kd")
+    @classmethod
+    def _check_positive(cls, v: list[float]) -> list[float]:
+        return _positive(v, "gain")
+
+
+class Servo(Strict):
+    """The digital servo that computes the torque and holds it to its next tick."""
+
+    rate_hz: float | None = Field(
+        default=None,
+        gt=0.0,
+        description="Servo rate in Hz, a whole multiple of the learning rate; default: the learning "
+        "rate (as on the paper's dSPACE).",
+    )
+
+
+class Uncertainty(Strict):
+    """How the nominal model used by the computed torque differs from the true robot."""
+
+    rule: Literal["none", "uniform", "per-link"] = Field(
+        default="none",
+        description="none: nominal = true; uniform: every link's mass, first moment and inertia "
+        "scaled by 1 + delta; per-link: each link scaled by 1 + d_i, d_i uniform in [-delta, delta].",
+    )
+    delta: float = Field(default=0.05, ge=0.0, lt=1.0, description="Relative size, 0.05 = 5 %.")
+    seed: int = Field(default=0, ge=0, description="Seed of the per-link draw.")
+
+
+class RobotConfig(Strict):
+    """A robot: URDF, tool frame, PD gains, servo and model uncertainty."""
+
+    urdf: str = Field(description="URDF file, relative to this TOML file.")
+    tool_frame: str = Field(description="Name of the tool frame; its z-axis is the tool axis O.")
+    gains: Gains = Field(description="PD gains.")
+    servo: Servo = Field(default_factory=Servo, description="Digital servo.")
+    uncertainty: Uncertainty = Field(default_factory=Uncertainty, description="Model uncertainty.")
+
+
+# --- path ---------------------------------------------------------------------------------------
+class CircleConfig(Strict):
+    """The circle to contour, in the robot base frame."""
+
+    radius_mm: float = Field(gt=0.0, description="Radius R, mm.")
+    center_mm: tuple[float, float, float] = Field(description="Centre c, mm.")
+    normal: tuple[float, float, float] = Field(description="Plane normal n (normalised on load).")
+
+    @field_validator("normal")
+    @classmethod
+    def _nonzero(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if sum(x * x for x in v) < 1e-24:
+            raise ValueError(f"the normal must be a non-zero vector, found {list(v)}")
+        return v
+
+
+class OrientationConfig(Strict):
+    """Fixed tool orientation along the path."""
+
+    tool_axis: tuple[float, float, float] = Field(
+        default=(0.0, 0.0, -1.0), description="Desired tool axis O_d (normalised on load)."
+    )
+    q6_rad: float = Field(default=0.0, description="Desired last-joint angle q6_d, rad.")
+
+    @field_validator("tool_axis")
+    @classmethod
+    def _nonzero(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if sum(x * x for x in v) < 1e-24:
+            raise ValueError(f"the tool axis must be a non-zero vector, found {list(v)}")
+        return v
+
+
+class FeedrateConfig(Strict):
+    """Jerk-limited rest-to-rest feedrate along the arc length (ruckig)."""
+
+    v_max_mm_s: float = Field(gt=0.0, description="Largest feedrate, mm/s.")
+    a_max_mm_s2: float = Field(gt=0.0, description="Largest tangential acceleration, mm/s^2.")
+    j_max_mm_s3: float = Field(gt=0.0, description="Largest tangential jerk, mm/s^3.")
+
+
+class IKConfig(Strict):
+    """Inverse kinematics of the desired path."""
+
+    seed_rad: list[float] = Field(description="Initial guess for the first sample, one per joint.")
+
+
+class PathConfig(Strict):
+    """A circular path with fixed tool orientation and an S-curve feedrate."""
+
+    sample_time_s: float = Field(gt=0.0, description="Learning sample time Ts, s.")
+    circle: CircleConfig = Field(description="The circle.")
+    orientation: OrientationConfig = Field(
+        default_factory=OrientationConfig, description="Tool orientation."
+    )
+    feedrate: FeedrateConfig = Field(description="Feedrate profile.")
+    ik: IKConfig = Field(description="Inverse kinematics.")
+
+
+# --- experiment ---------------------------------------------------------------------------------
+class LearningBase(Strict):
+    """Settings shared by every learning design."""
+
+    iterations: int = Field(default=6, ge=0, description="Learning iterations after the baseline.")
+    start: Literal["rest", "continuous"] = Field(
+        default="rest",
+        description="rest: each execution starts at rest on the path start; continuous: where the "
+        "previous execution ended (SPEC F3).",
+    )
+
+
+class PaperDesign(LearningBase):
+    """The paper's design: H+ with five components, ZOH design model, N_e truncation (F1, F2)."""
+
+    design: Literal["paper"] = Field(description="Design name.")
+    n_e: int = Field(default=30, ge=1, description="Gains kept per row, N_e.")
+
+
+class RobustDesign(LearningBase):
+    """R1 + R2: surrogate loop without the sampling zero, tangential sixth component, N_e truncation."""
+
+    design: Literal["robust"] = Field(description="Design name.")
+    n_e: int = Field(default=30, ge=1, description="Gains kept per row, N_e.")
+    model: Literal["zoh", "sampled-data"] = Field(
+        default="sampled-data", description="Loop whose sampling zero the surrogate removes."
+    )
+
+
+class UntruncatedDesign(LearningBase):
+    """The untruncated law in state-space form, O(n^2) per sample."""
+
+    design: Literal["untruncated"] = Field(description="Design name.")
+    model: Literal["zoh", "sampled-data"] = Field(
+        default="sampled-data", description="Design model of the closed loop."
+    )
+    surrogate: bool = Field(default=True, description="Remove the sampling zero (R1).")
+    tangential: bool = Field(default=True, description="Add the tangential component (R2).")
+
+
+Learning = Annotated[PaperDesign | RobustDesign | UntruncatedDesign, Field(discriminator="design")]
+
+
+class FixedRegulatorRef(Strict):
+    """A fixed convergence parameter: Theta = rho I."""
+
+    kind: Literal["fixed"] = Field(description="Regulator kind.")
+    rho: float = Field(gt=0.0, lt=1.0, description="Convergence parameter rho.")
+
+
+class FuzzyRegulatorRef(Strict):
+    """A fuzzy regulator described in its own TOML file (configs/fuzzy/)."""
+
+    kind: Literal["fuzzy"] = Field(description="Regulator kind.")
+    file: str = Field(description="Regulator TOML, relative to this experiment file.")
+    universes: Literal["baseline", "file"] = Field(
+        default="file",
+        description="file: the universes written in the regulator file; baseline: the largest "
+        "|eps_i| of the baseline execution, as the paper chose them.",
+    )
+
+
+RegulatorRef = Annotated[FixedRegulatorRef | FuzzyRegulatorRef, Field(discriminator="kind")]
+
+
+class SimulationConfig(Strict):
+    """Numerical integration of the true robot."""
+
+    substeps: int = Field(
+        default=1, ge=1, description="RK4 steps per servo tick (the torque is held over a tick)."
+    )
+
+
+class GuardConfig(Strict):
+    """Divergence guard: a run stops with exit code 3 when any bound is crossed."""
+
+    max_position_error_mm: float = Field(
+        default=20.0, gt=0.0, description="Largest position contour error allowed, mm."
+    )
+    max_orientation_error_rad: float = Field(
+        default=0.1, gt=0.0, description="Largest orientation contour error allowed, rad."
+    )
+
+
+class ExperimentConfig(Strict):
+    """An experiment: robot, path, learning design and regulator."""
+
+    name: str = Field(description="Name of the run (default output runs/<name>.h5).")
+    description: str = Field(default="", description="What the experiment shows.")
+    robot: str = Field(description="Robot TOML, relative to this file.")
+    path: str = Field(description="Path TOML, relative to this file.")
+    seed: int = Field(default=0, ge=0, description="Seed of everything random.")
+    learning: Learning = Field(description="Learning design and iterations.")
+    regulator: RegulatorRef = Field(description="How Theta is chosen.")
+    simulation: SimulationConfig = Field(
+        default_factory=SimulationConfig, description="Integration of the true robot."
+    )
+    guard: GuardConfig = Field(default_factory=GuardConfig, description="Divergence guard.")

@@ -1,0 +1,112 @@
+"""TOML loading and pydantic validation with errors that name the file, the line and the field."""
+
+from __future__ import annotations
+
+import difflib
+import re
+import tomllib
+from pathlib import Path
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from ilccf_cli.errors import InputError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def read_text(path: Path, what: str = "file") -> str:
+    """Return the text of ``path`` or raise InputError naming it."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: expected a {what}, found a directory") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read {what}: {exc}") from None
+
+
+def load_toml(path: Path) -> tuple[dict[str, Any], str]:
+    """Parse a TOML file and return ``(data, text)``; a syntax error names the file and line."""
+    text = read_text(path, "TOML file")
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: invalid TOML: {exc}") from None
+
+
+def locate(text: str, loc: tuple[int | str, ...]) -> int | None:
+    """Return the 1-based line of the key at pydantic location ``loc`` in TOML ``text``, if found.
+
+    The search follows table headers: for ``("path", "feedrate", "v_max")`` it looks for
+    ``v_max =`` after a ``[path.feedrate]`` header (or a ``[feedrate]`` header, or at top level).
+    Array indices in ``loc`` are skipped. Returns None when the key is not written in the file
+    (a missing field, say).
+    """
+    keys = [str(k) for k in loc if isinstance(k, str)]
+    if not keys:
+        return None
+    key = keys[-1]
+    tables = keys[:-1]
+    header = re.compile(r"^\s*\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
+    assign = re.compile(rf'^\s*(?:"{re.escape(key)}"|{re.escape(key)})\s*=')
+    current: list[str] = []
+    fallback: int | None = None
+    for number, line in enumerate(text.splitlines(), start=1):
+        m = header.match(line)
+        if m:
+            current = [part.strip().strip('"') for part in m.group(1).split(".")]
+            continue
+        if assign.match(line):
+            if current == tables or (tables and current[-len(tables):] == tables):
+                return number
+            if fallback is None:
+                fallback = number
+    if tables:
+        dotted = ".".join(tables)
+        for number, line in enumerate(text.splitlines(), start=1):
+            m = header.match(line)
+            if m and m.group(1).strip() == f"{dotted}.{key}":
+                return number
+    return fallback
+
+
+def _describe(error: dict[str, Any]) -> str:
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        return "unknown key (misspelt?)"
+    if kind == "missing":
+        return "required key is missing"
+    found = error.get("input")
+    text = error["msg"]
+    if kind in {"union_tag_invalid", "literal_error"} or not isinstance(found, dict | list):
+        return f"{text}; found {found!r}"
+    return text
+
+
+def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
+    """Validate ``data`` against ``model``; on failure raise one InputError line for the first error."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        # A misspelt key also makes the right one "missing": report the unknown key first.
+        errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
+        first = errors[0]
+        loc = tuple(first["loc"])
+        clean = tuple(k for k in loc if not (isinstance(k, str) and "[" in k or k == "function"))
+        field = ".".join(str(k) for k in clean) or "(top level)"
+        line = locate(text, clean)
+        where = f"{path}:{line}" if line else str(path)
+        message = _describe(first)
+        if first["type"] == "extra_forbidden":
+            missing = [
+                str(e["loc"][-1])
+                for e in errors
+                if e["type"] == "missing" and tuple(e["loc"][:-1]) == loc[:-1]
+            ]
+            close = difflib.get_close_matches(str(loc[-1]), missing, n=1)
+            if close:
+                message += f"; did you mean '{close[0]}'?"
+        more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise InputError(f"{where}: field '{field}': {message}{more}") from None

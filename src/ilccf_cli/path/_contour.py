@@ -1,0 +1,200 @@
+"""Equivalent contour error (SPEC section 2, eq. 78, with the tangential component of R2).
+
+One component per constraint, in this order (names are used by configs, HDF5 and reports):
+
+======  =====================  =====  ==============================================
+name    value                  unit   constraint
+======  =====================  =====  ==============================================
+eps_p1  |P - c|^2 - R^2        m^2    P on the sphere through the circle
+eps_p2  n . (P - c)            m      P in the plane of the circle
+eps_o1  u1 . O                 1      tool axis O along O_d (first orthogonal axis)
+eps_o2  u2 . O                 1      tool axis O along O_d (second orthogonal axis)
+eps_q6  q6 - q6_d              rad    no rotation about the tool axis
+eps_t   t . (P - P_d)          m      tangential tracking error (R2), optional
+======  =====================  =====  ==============================================
+
+u1, u2 are unit vectors orthogonal to O_d: for O_d = (0, 0, -1) they are the base x and y axes, so
+eps_o1 = O_x and eps_o2 = O_y as in the paper. J = d eps / d q is analytic from the frame Jacobian:
+dP/dq = Jv and dO/dq = -[O]x Jw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.errors import InputError
+from ilccf_cli.path._circle import Circle
+from ilccf_cli.robot import Kinematics, Robot
+
+FloatArray = NDArray[np.float64]
+
+COMPONENTS: tuple[str, ...] = ("eps_p1", "eps_p2", "eps_o1", "eps_o2", "eps_q6", "eps_t")
+COMPONENT_UNITS: tuple[str, ...] = ("m^2", "m", "1", "1", "rad", "m")
+
+
+def orthogonal_axes(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Unit vectors u1, u2 orthogonal to the unit ``axis``.
+
+    u1 is the base x-axis projected orthogonally to ``axis`` (the y-axis if ``axis`` is along x),
+    u2 = u1 x axis. For axis = (0, 0, -1): u1 = (1, 0, 0), u2 = (0, 1, 0).
+    """
+    for e in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])):
+        projected = e - (e @ axis) * axis
+        if np.linalg.norm(projected) > 1e-6:
+            u1 = projected / np.linalg.norm(projected)
+            return u1, np.cross(u1, axis)
+    raise InputError(f"tool axis must be a non-zero vector, found {list(axis)}")  # unreachable
+
+
+@dataclass(frozen=True)
+class ContourTask:
+    """The constraints that define the desired contour: circle, tool axis and q6.
+
+    Attributes
+    ----------
+    circle : Circle
+    tool_axis : (3,) unit desired tool axis O_d.
+    u1, u2 : (3,) unit vectors orthogonal to O_d (see module docstring).
+    q6 : desired angle of the last joint, rad.
+    q6_index : index of that joint in q.
+    """
+
+    circle: Circle
+    tool_axis: FloatArray
+    u1: FloatArray
+    u2: FloatArray
+    q6: float
+    q6_index: int
+
+    def components(self, tangential: bool) -> tuple[str, ...]:
+        """Names of the components evaluated with or without eps_t."""
+        return COMPONENTS if tangential else COMPONENTS[:5]
+
+    def error(
+        self,
+        kin: Kinematics,
+        q: FloatArray,
+        Pd: FloatArray | None = None,
+        tangent: FloatArray | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Contour error eps (p,) and its Jacobian J (p, m) at one configuration.
+
+        Parameters
+        ----------
+        kin : Kinematics
+            Tool pose and Jacobians at q.
+        q : (m,) joint positions, rad.
+        Pd, tangent : (3,), optional
+            Desired point (m) and unit tangent of the path at this sample; when both are given
+            the tangential component eps_t is appended (p = 6), else p = 5.
+        """
+        c = self.circle
+        d = kin.P - c.center
+        O = kin.R[:, 2]
+        dO = np.cross(kin.Jw.T, O).T  # (3, m): column i is Jw_i x O
+        m = len(q)
+        tangential = Pd is not None and tangent is not None
+        p = 6 if tangential else 5
+        eps = np.empty(p)
+        J = np.zeros((p, m))
+        eps[0] = d @ d - c.radius**2
+        J[0] = 2.0 * (d @ kin.Jv)
+        eps[1] = c.normal @ d
+        J[1] = c.normal @ kin.Jv
+        eps[2] = self.u1 @ O
+        J[2] = self.u1 @ dO
+        eps[3] = self.u2 @ O
+        J[3] = self.u2 @ dO
+        eps[4] = q[self.q6_index] - self.q6
+        J[4, self.q6_index] = 1.0
+        if Pd is not None and tangent is not None:
+            eps[5] = tangent @ (kin.P - Pd)
+            J[5] = tangent @ kin.Jv
+        return eps, J
+
+
+def contour_task(circle: Circle, tool_axis: FloatArray, q6: float, m: int) -> ContourTask:
+    """Build the task for a circle, a desired tool axis (normalised here) and q6 (last joint)."""
+    axis = np.asarray(tool_axis, dtype=float)
+    norm = float(np.linalg.norm(axis))
+    if not norm > 1e-12:
+        raise InputError(f"tool axis must be a non-zero vector, found {list(axis)}")
+    axis = axis / norm
+    u1, u2 = orthogonal_axes(axis)
+    return ContourTask(circle, axis, u1, u2, float(q6), m - 1)
+
+
+def contour_errors(
+    robot: Robot,
+    task: ContourTask,
+    q: FloatArray,
+    Pd: FloatArray | None = None,
+    tangent: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Batch of :meth:`ContourTask.error`: q (N, m) -> eps (N, p), J (N, p, m)."""
+    results = [
+        task.error(
+            robot.kinematics(qk),
+            qk,
+            None if Pd is None else Pd[k],
+            None if tangent is None else tangent[k],
+        )
+        for k, qk in enumerate(q)
+    ]
+    return np.array([r[0] for r in results]), np.array([r[1] for r in results])
+
+
+def position_contour_error(circle: Circle, P: FloatArray) -> FloatArray:
+    """Distance (N,) from tool positions P (N, 3) to the circle, m."""
+    return circle.distance(P)
+
+
+def orientation_contour_error(tool_axis: FloatArray, O: FloatArray) -> FloatArray:
+    """Angle (N,) between tool axes O (N, 3) and the desired axis O_d (3,), rad."""
+    O = np.asarray(O, dtype=float)
+    cross = np.linalg.norm(np.cross(O, tool_axis), axis=-1)
+    return np.arctan2(cross, O @ tool_axis)
+
+
+def reported_errors(
+    robot: Robot, task: ContourTask, q: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Position contour error (N,) in mm and orientation contour error (N,) in rad at q (N, m)."""
+    P = np.empty((len(q), 3))
+    O = np.empty((len(q), 3))
+    for k, qk in enumerate(q):
+        P[k], R = robot.tool_pose(qk)
+        O[k] = R[:, 2]
+    return 1e3 * position_contour_error(task.circle, P), orientation_contour_error(task.tool_axis, O)
+
+
+def jacobian_rank(J: FloatArray, names: tuple[str, ...], tol: float = 1e-6) -> FloatArray:
+    """Smallest singular value (N,) of the row-normalised constraint Jacobians J (N, p, m).
+
+    Each row is scaled to unit norm first so that components in different units compare. A value
+    below ``tol`` (or a row of zeros) means the constraints are dependent at that sample: an
+    InputError names the sample and the components involved.
+    """
+    norms = np.linalg.norm(J, axis=2)
+    for k, row in enumerate(norms):
+        zero = [names[i] for i in np.flatnonzero(row < 1e-12)]
+        if zero:
+            raise InputError(
+                f"constraint Jacobian loses rank at sample {k}: {', '.join(zero)} "
+                "has zero gradient (a second-order constraint?)"
+            )
+    Jn = J / norms[:, :, None]
+    U, S, _ = np.linalg.svd(Jn)
+    smin = S[:, -1]
+    bad = np.flatnonzero(smin < tol)
+    if len(bad):
+        k = int(bad[0])
+        involved = [names[i] for i in np.flatnonzero(np.abs(U[k, :, -1]) > 0.1)]
+        raise InputError(
+            f"constraint Jacobian loses rank at sample {k} (smallest singular value "
+            f"{smin[k]:.2e} after row scaling): components {', '.join(involved)} are dependent"
+        )
+    return smin

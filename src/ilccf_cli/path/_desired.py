@@ -1,0 +1,67 @@
+"""The desired path of one execution: feedrate, points, tangents and joint angles at every sample."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.path._circle import Circle
+from ilccf_cli.path._contour import ContourTask
+from ilccf_cli.path._feedrate import Feedrate
+from ilccf_cli.path._ik import path_ik
+from ilccf_cli.robot import Robot
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DesiredPath:
+    """Desired signals at samples k = 0..T (arrays of T + 1 rows).
+
+    Attributes
+    ----------
+    task : the contour constraints.
+    feedrate : the arc-length profile.
+    theta : (T + 1,) circle angle, rad.
+    P : (T + 1, 3) desired tool position, m.
+    tangent : (T + 1, 3) unit path tangent.
+    q : (T + 1, m) desired joint positions q_d, rad (the first command r_0(k) = q_d(k)).
+    ik_residual : (T + 1,) residual norm of the inverse kinematics.
+    sigma_min : (T + 1,) smallest singular value of the row-normalised 5-component constraint
+        Jacobian.
+    """
+
+    task: ContourTask
+    feedrate: Feedrate
+    theta: FloatArray
+    P: FloatArray
+    tangent: FloatArray
+    q: FloatArray
+    ik_residual: FloatArray
+    sigma_min: FloatArray
+
+    @property
+    def samples(self) -> int:
+        """Number of commands T of one execution."""
+        return self.feedrate.samples
+
+    @property
+    def ts(self) -> float:
+        """Sample time, s."""
+        return self.feedrate.ts
+
+
+def build_path(robot: Robot, task: ContourTask, feedrate: Feedrate, seed: FloatArray) -> DesiredPath:
+    """Sample the circle along the feedrate, solve the inverse kinematics and check the rank.
+
+    Raises InputError for a sample out of reach, outside the limits, or where the constraint
+    Jacobian loses rank.
+    """
+    circle: Circle = task.circle
+    theta = feedrate.s / circle.radius
+    P = circle.point(theta)
+    tangent = circle.tangent(theta)
+    q, residual, sigma = path_ik(robot, task, P, seed)
+    return DesiredPath(task, feedrate, theta, P, tangent, q, residual, sigma)

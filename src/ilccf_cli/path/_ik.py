@@ -1,0 +1,137 @@
+"""Inverse kinematics of the desired path: position, tool axis and q6 (six equations, six joints)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.errors import InputError
+from ilccf_cli.path._contour import ContourTask, jacobian_rank
+from ilccf_cli.robot import Robot
+
+FloatArray = NDArray[np.float64]
+
+
+class IKFailure(ValueError):
+    """Newton did not converge; ``q`` is its last iterate."""
+
+    def __init__(self, message: str, q: FloatArray) -> None:
+        super().__init__(message)
+        self.q = q
+
+
+def _residual_and_jacobian(
+    robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    kin = robot.kinematics(q)
+    O = kin.R[:, 2]
+    dO = np.cross(kin.Jw.T, O).T
+    F = np.concatenate(
+        [kin.P - P, [task.u1 @ O, task.u2 @ O, q[task.q6_index] - task.q6]]
+    )
+    G = np.vstack([kin.Jv, task.u1 @ dO, task.u2 @ dO, np.eye(len(q))[task.q6_index]])
+    return F, G, O
+
+
+def solve_pose(
+    robot: Robot,
+    task: ContourTask,
+    P: FloatArray,
+    seed: FloatArray,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+) -> tuple[FloatArray, float]:
+    """Newton's method for q with tool position P (m), tool axis O_d and q6 = q6_d.
+
+    Returns the solution (m,) and its residual norm (m and rad mixed, as the equations are).
+    Raises IKFailure if Newton does not converge or lands on the opposite tool axis.
+    """
+    q = np.array(seed, dtype=float)
+    for _ in range(max_iter):
+        F, G, O = _residual_and_jacobian(robot, task, q, P)
+        residual = float(np.linalg.norm(F))
+        if residual < tol and O @ task.tool_axis > 0.0:
+            return q, residual
+        try:
+            step = np.linalg.solve(G, -F)
+        except np.linalg.LinAlgError:
+            raise IKFailure("singular IK Jacobian", q) from None
+        largest = float(np.max(np.abs(step)))
+        if largest > 0.2:  # keep Newton inside the region where the linearisation holds
+            step *= 0.2 / largest
+        q = q + step
+    F, _, O = _residual_and_jacobian(robot, task, q, P)
+    residual = float(np.linalg.norm(F))
+    if residual < 1e-10 and O @ task.tool_axis > 0.0:
+        return q, residual
+    raise IKFailure(f"no convergence (residual {residual:.2e})", q)
+
+
+def _check_rank(
+    robot: Robot, task: ContourTask, q: FloatArray, names: tuple[str, ...], k: int, pose: str
+) -> float:
+    _, J = task.error(robot.kinematics(q), q)
+    try:
+        return float(jacobian_rank(J[None], names)[0])
+    except InputError as exc:
+        raise InputError(f"{str(exc).replace('sample 0', f'path sample {k}')}: {pose}") from None
+
+
+def path_ik(
+    robot: Robot, task: ContourTask, P: FloatArray, seed: FloatArray, max_step: float = 0.05
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Joint path q (N, m) through the points P (N, 3), each sample seeded by the previous one.
+
+    Parameters
+    ----------
+    robot, task : the robot and the contour constraints.
+    P : (N, 3) desired tool positions, m.
+    seed : (m,) initial guess for the first sample, rad.
+    max_step : largest joint change allowed between consecutive samples, rad (a larger one means
+        the solver jumped to another branch).
+
+    Returns
+    -------
+    q : (N, m) joint positions, rad.
+    residual : (N,) residual norm of each solution.
+    sigma_min : (N,) smallest singular value of the row-normalised 5-component constraint
+        Jacobian at each solution (see :func:`jacobian_rank`).
+
+    Raises
+    ------
+    InputError
+        An unreachable or singular sample, a constraint Jacobian that loses rank, a solution outside
+        the joint limits or a jump, naming the sample and the pose.
+    """
+    N = len(P)
+    q = np.empty((N, robot.m))
+    residual = np.empty(N)
+    sigma_min = np.empty(N)
+    names = task.components(tangential=False)
+    guess = np.asarray(seed, dtype=float)
+    for k in range(N):
+        pose = (
+            f"P = ({', '.join(f'{1e3 * x:.3f}' for x in P[k])}) mm, "
+            f"O = ({', '.join(f'{x:g}' for x in task.tool_axis)})"
+        )
+        try:
+            q[k], residual[k] = solve_pose(robot, task, P[k], guess)
+        except IKFailure as exc:
+            # Say why when the constraints themselves are dependent where Newton got stuck.
+            _check_rank(robot, task, exc.q, names, k, pose)
+            raise InputError(f"path sample {k} is out of reach or singular ({exc}): {pose}") from None
+        sigma_min[k] = _check_rank(robot, task, q[k], names, k, pose)
+        outside = np.flatnonzero((q[k] < robot.lower) | (q[k] > robot.upper))
+        if len(outside):
+            j = int(outside[0])
+            raise InputError(
+                f"path sample {k} needs {robot.joint_names[j]} = {q[k, j]:.4f} rad, outside its "
+                f"limits [{robot.lower[j]:.4f}, {robot.upper[j]:.4f}]: {pose}"
+            )
+        if k and np.max(np.abs(q[k] - q[k - 1])) > max_step:
+            raise InputError(
+                f"path sample {k}: inverse kinematics jumps by "
+                f"{np.max(np.abs(q[k] - q[k - 1])):.3f} rad (a singularity or branch change): {pose}"
+            )
+        guess = q[k]
+    return q, residual, sigma_min

@@ -1,0 +1,153 @@
+"""The robot: pinocchio models of the true and the nominal arm, tool kinematics and dynamics.
+
+Conventions: q, v, a, tau are arrays of shape (m,) in rad, rad/s, rad/s^2 and N m; positions of the
+tool P are in metres in the base frame; the tool axis O is the unit z-axis of the tool frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ilccf_cli.errors import InputError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Tool pose and Jacobian at one configuration.
+
+    Attributes
+    ----------
+    P : (3,) tool position, m.
+    R : (3, 3) tool orientation (columns: tool axes in the base frame).
+    Jv : (3, m) linear velocity Jacobian of the tool origin, m/rad.
+    Jw : (3, m) angular velocity Jacobian in the base frame, 1/1.
+    """
+
+    P: FloatArray
+    R: FloatArray
+    Jv: FloatArray
+    Jw: FloatArray
+
+
+class Robot:
+    """A pinocchio model with a tool frame; forward kinematics, Jacobians and rigid-body dynamics.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The kinematic tree with inertial parameters.
+    tool_frame : str
+        Name of the tool frame in ``model``.
+    """
+
+    def __init__(self, model: pin.Model, tool_frame: str) -> None:
+        if not model.existFrame(tool_frame):
+            frames = ", ".join(f.name for f in model.frames if f.name != "universe")
+            raise InputError(f"tool frame '{tool_frame}' not in the model; frames: {frames}")
+        self.model = model
+        self.data = model.createData()
+        self.tool_frame = tool_frame
+        self.tool_id = model.getFrameId(tool_frame)
+        self.m = model.nv
+        self.joint_names = tuple(model.names[i] for i in range(1, model.njoints))
+        self.lower = np.array(model.lowerPositionLimit, dtype=float)
+        self.upper = np.array(model.upperPositionLimit, dtype=float)
+
+    # --- kinematics -----------------------------------------------------------------------------
+    def tool_pose(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Return the tool position P (3,) in m and orientation R (3, 3) at q."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        placement = self.data.oMf[self.tool_id]
+        return placement.translation.copy(), placement.rotation.copy()
+
+    def kinematics(self, q: FloatArray) -> Kinematics:
+        """Return the tool pose and its base-frame Jacobians at q."""
+        J = pin.computeFrameJacobian(
+            self.model, self.data, q, self.tool_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        placement = self.data.oMf[self.tool_id]
+        return Kinematics(placement.translation.copy(), placement.rotation.copy(), J[:3], J[3:])
+
+    # --- dynamics -------------------------------------------------------------------------------
+    def rnea(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
+        """Inverse dynamics M(q) a + C(q, v) + G(q), N m."""
+        return pin.rnea(self.model, self.data, q, v, a).copy()
+
+    def aba(self, q: FloatArray, v: FloatArray, tau: FloatArray) -> FloatArray:
+        """Forward dynamics: joint accelerations (m,) for torques tau."""
+        return pin.aba(self.model, self.data, q, v, tau).copy()
+
+    def mass_matrix(self, q: FloatArray) -> FloatArray:
+        """Joint-space inertia matrix M(q), (m, m), symmetric."""
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def nonlinear_effects(self, q: FloatArray, v: FloatArray) -> FloatArray:
+        """C(q, v) + G(q), N m."""
+        return pin.nonLinearEffects(self.model, self.data, q, v).copy()
+
+    def within_limits(self, q: FloatArray) -> bool:
+        """True when every joint of q lies inside its position limits."""
+        return bool(np.all(q >= self.lower) and np.all(q <= self.upper))
+
+
+def load_model(urdf: Path) -> pin.Model:
+    """Build a pinocchio model from a URDF file; a file that does not parse is an InputError."""
+    if not urdf.is_file():
+        raise InputError(f"{urdf}: URDF file not found")
+    try:
+        model = pin.buildModelFromUrdf(str(urdf))
+    except (RuntimeError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"{urdf}: URDF does not parse: {first}") from None
+    if model.nv == 0:
+        raise InputError(f"{urdf}: URDF has no movable joint")
+    if model.nq != model.nv:
+        raise InputError(
+            f"{urdf}: expected revolute or prismatic joints only (nq = nv), found nq = "
+            f"{model.nq}, nv = {model.nv}"
+        )
+    return model
+
+
+def perturbed_model(
+    model: pin.Model, rule: str, delta: float, rng: np.random.Generator | None = None
+) -> pin.Model:
+    """Return a copy of ``model`` whose inertial parameters differ by the uncertainty rule.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The true robot.
+    rule : {"uniform", "per-link"}
+        ``uniform``: every link's mass, first moment and rotational inertia scaled by 1 + delta
+        (the centre of mass stays). ``per-link``: each link scaled by its own factor 1 + d_i, d_i
+        drawn uniformly from [-delta, delta] with ``rng``.
+    delta : float
+        Relative size of the perturbation, for example 0.05 for 5 %.
+    rng : numpy.random.Generator, optional
+        Required for ``per-link``.
+    """
+    nominal = model.copy()
+    for i in range(1, model.njoints):
+        if rule == "uniform":
+            factor = 1.0 + delta
+        elif rule == "per-link":
+            if rng is None:
+                raise ValueError("per-link uncertainty needs a seeded generator")
+            factor = 1.0 + rng.uniform(-delta, delta)
+        else:
+            raise InputError(f"uncertainty rule: expected 'uniform' or 'per-link', found {rule!r}")
+        inertia = model.inertias[i]
+        # Scaling mass and inertia together keeps the centre of mass and scales m, m c and I.
+        nominal.inertias[i] = pin.Inertia(
+            inertia.mass * factor, inertia.lever.copy(), inertia.inertia * factor
+        )
+    return nominal

@@ -1,0 +1,110 @@
+"""Build the numerical objects of an experiment from its loaded configs: robots and desired path."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.config import LoadedExperiment, check_joint_count
+from ilccf_cli.errors import InputError
+from ilccf_cli.path import DesiredPath, build_path, circle_from, contour_task, scurve
+from ilccf_cli.robot import Robot, load_model, perturbed_model
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything an execution needs that does not change from one execution to the next.
+
+    Attributes
+    ----------
+    true_robot : the simulated arm.
+    nominal_robot : the model used by the computed torque (equal to the true one unless
+        uncertainty is configured).
+    kp, kd : (m,) PD gains.
+    path : the desired path.
+    servo_ticks : servo ticks per learning sample.
+    """
+
+    true_robot: Robot
+    nominal_robot: Robot
+    kp: FloatArray
+    kd: FloatArray
+    path: DesiredPath
+    servo_ticks: int
+
+    @property
+    def ts(self) -> float:
+        """Learning sample time, s."""
+        return self.path.ts
+
+
+def check_dynamics(robot: Robot, q: FloatArray, rng: np.random.Generator) -> None:
+    """Self-check along the joint path q (N, m): M(q) symmetric positive definite, RNEA = M a + nle.
+
+    Raises InputError naming the first sample where a check fails.
+    """
+    for k, qk in enumerate(q):
+        M = robot.mass_matrix(qk)
+        if not np.all(np.linalg.eigvalsh(M) > 0.0):
+            raise InputError(f"mass matrix not positive definite at path sample {k}: bad inertias?")
+        v, a = rng.standard_normal(robot.m), rng.standard_normal(robot.m)
+        lhs = robot.rnea(qk, v, a)
+        rhs = M @ a + robot.nonlinear_effects(qk, v)
+        if not np.allclose(lhs, rhs, rtol=1e-9, atol=1e-9):
+            raise InputError(f"RNEA differs from M a + C + G at path sample {k}")
+
+
+def build_scenario(loaded: LoadedExperiment) -> Scenario:
+    """Load the URDF, build true and nominal robots, sample the path and check it."""
+    robot_cfg, path_cfg = loaded.robot, loaded.path
+    model = load_model(loaded.urdf_file)
+    try:
+        true_robot = Robot(model, robot_cfg.tool_frame)
+    except InputError as exc:
+        raise InputError(f"{loaded.urdf_file}: {exc}") from None
+    check_joint_count(loaded, true_robot.m)
+    u = robot_cfg.uncertainty
+    if u.rule == "none":
+        nominal_robot = Robot(model.copy(), robot_cfg.tool_frame)
+    else:
+        rng = np.random.default_rng(u.seed)
+        nominal_robot = Robot(perturbed_model(model, u.rule, u.delta, rng), robot_cfg.tool_frame)
+
+    ts = path_cfg.sample_time_s
+    learning_rate = 1.0 / ts
+    servo_rate = robot_cfg.servo.rate_hz or learning_rate
+    ticks = servo_rate / learning_rate
+    if abs(ticks - round(ticks)) > 1e-9 or round(ticks) < 1:
+        raise InputError(
+            f"{loaded.line_of(loaded.robot_file, ('servo', 'rate_hz'))}: field 'servo.rate_hz': "
+            f"expected a whole multiple of the learning rate {learning_rate:g} Hz, found {servo_rate:g}"
+        )
+
+    c = path_cfg.circle
+    circle = circle_from(np.array(c.center_mm) * 1e-3, c.radius_mm * 1e-3, np.array(c.normal))
+    o = path_cfg.orientation
+    task = contour_task(circle, np.array(o.tool_axis), o.q6_rad, true_robot.m)
+    f = path_cfg.feedrate
+    feedrate = scurve(
+        circle.circumference, f.v_max_mm_s * 1e-3, f.a_max_mm_s2 * 1e-3, f.j_max_mm_s3 * 1e-3, ts
+    )
+    try:
+        path = build_path(true_robot, task, feedrate, np.array(path_cfg.ik.seed_rad))
+    except InputError as exc:
+        raise InputError(f"{loaded.path_file}: {exc}") from None
+    check = np.random.default_rng(0)
+    stride = max(1, path.samples // 32)
+    check_dynamics(true_robot, path.q[::stride], check)
+    check_dynamics(nominal_robot, path.q[::stride], check)
+    return Scenario(
+        true_robot,
+        nominal_robot,
+        np.array(robot_cfg.gains.kp),
+        np.array(robot_cfg.gains.kd),
+        path,
+        int(round(ticks)),
+    )

@@ -1,0 +1,138 @@
+"""`ilccf validate` and `ilccf schema` through typer's CliRunner: the summary and every bad input."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from ilccf_cli.cli import app
+
+from .conftest import CONFIGS
+
+runner = CliRunner()
+CASE1 = "experiments/case1_fixed_rho025.toml"
+
+
+@pytest.fixture
+def configs(tmp_path: Path) -> Path:
+    """A private copy of configs/ that a test may edit."""
+    target = tmp_path / "configs"
+    shutil.copytree(CONFIGS, target)
+    return target
+
+
+def edit(file: Path, old: str, new: str) -> None:
+    text = file.read_text()
+    assert old in text, f"{old!r} not in {file}"
+    file.write_text(text.replace(old, new, 1))
+
+
+def run_validate(configs: Path) -> tuple[int, str]:
+    result = runner.invoke(app, ["validate", str(configs / CASE1)])
+    return result.exit_code, " ".join(result.output.split())
+
+
+def test_validate_prints_summary_of_the_standard_experiment() -> None:
+    result = runner.invoke(app, ["validate", str(CONFIGS / CASE1)])
+    assert result.exit_code == 0, result.output
+    out = result.output
+    assert "joint_1" in out and "-0.99967" in out  # the ZOH sampling zero of joint 1 (SPEC F1)
+    assert re.search(r"samples T\s+│\s+1792", out)
+    assert "1.7920 s" in out and "125.66371 mm" in out
+    assert "valid" in out
+
+
+def test_schema_is_json_with_every_section() -> None:
+    result = runner.invoke(app, ["schema"])
+    assert result.exit_code == 0
+    schema = json.loads(result.output)
+    assert {"robot", "path", "learning", "regulator", "guard"} <= set(schema["properties"])
+
+
+def test_misspelt_key_names_file_line_and_key(configs: Path) -> None:
+    edit(configs / "paths/circle_r20.toml", "radius_mm = 20.0", "radius_mn = 20.0")
+    code, out = run_validate(configs)
+    assert code == 2
+    assert re.search(r"circle_r20\.toml:5: field 'circle\.radius_mn': unknown key", out), out
+    assert "did you mean 'radius_mm'?" in out
+    assert "Traceback" not in out
+
+
+def test_wrong_type_names_the_value_found(configs: Path) -> None:
+    edit(configs / "paths/circle_r20.toml", "radius_mm = 20.0", 'radius_mm = "twenty"')
+    code, out = run_validate(configs)
+    assert code == 2
+    assert "circle_r20.toml:5: field 'circle.radius_mm'" in out and "'twenty'" in out, out
+
+
+def test_missing_file_is_named(configs: Path) -> None:
+    edit(configs / CASE1, '"../robots/ra610.toml"', '"../robots/nope.toml"')
+    code, out = run_validate(configs)
+    assert code == 2 and "nope.toml: TOML file not found" in out, out
+
+
+def test_urdf_that_does_not_parse(configs: Path) -> None:
+    (configs / "robots/ra610.urdf").write_text("<robot name='x'><link name=")
+    code, out = run_validate(configs)
+    assert code == 2 and "ra610.urdf: URDF does not parse" in out, out
+
+
+def test_urdf_without_the_tool_frame(configs: Path) -> None:
+    edit(configs / "robots/ra610.toml", 'tool_frame = "tool"', 'tool_frame = "gripper"')
+    code, out = run_validate(configs)
+    assert code == 2 and "tool frame 'gripper' not in the model" in out, out
+
+
+def test_gains_of_wrong_length(configs: Path) -> None:
+    edit(configs / "robots/ra610.toml", "kp = [185.0, ", "kp = [")
+    code, out = run_validate(configs)
+    assert code == 2
+    assert "ra610.toml:7: field 'gains.kp': expected 6 entries" in out and "found 5" in out, out
+
+
+def test_non_positive_gain(configs: Path) -> None:
+    edit(configs / "robots/ra610.toml", "kd = [1.0,", "kd = [-1.0,")
+    code, out = run_validate(configs)
+    assert code == 2
+    assert "field 'gains.kd'" in out and "every gain must be positive, found -1.0" in out, out
+
+
+def test_non_positive_radius(configs: Path) -> None:
+    edit(configs / "paths/circle_r20.toml", "radius_mm = 20.0", "radius_mm = 0.0")
+    code, out = run_validate(configs)
+    assert code == 2 and "field 'circle.radius_mm'" in out and "greater than 0" in out, out
+
+
+def test_zero_normal(configs: Path) -> None:
+    edit(configs / "paths/circle_r20.toml", "normal = [1.0, 1.0, 1.0]", "normal = [0, 0, 0]")
+    code, out = run_validate(configs)
+    assert code == 2 and "field 'circle.normal'" in out and "non-zero vector" in out, out
+
+
+def test_path_out_of_reach_names_sample_and_pose(configs: Path) -> None:
+    edit(configs / "paths/circle_r20.toml", "[14.14214, 1278.14214, 153.0]", "[0, 3000, 200]")
+    code, out = run_validate(configs)
+    assert code == 2
+    assert "path sample 0 is out of reach" in out and "P = (-8.165, 2991.835, 216.330) mm" in out
+
+
+def test_rank_loss_names_the_components(configs: Path) -> None:
+    # With the tool frame on link_2 the tool pose depends on two joints only: the constraints
+    # cannot be independent.
+    edit(configs / "robots/ra610.toml", 'tool_frame = "tool"', 'tool_frame = "link_2"')
+    code, out = run_validate(configs)
+    assert code == 2
+    assert "constraint Jacobian loses rank at path sample 0" in out
+    assert "components eps_p1, eps_p2, eps_o1 are dependent" in out, out
+
+
+def test_debug_flag_shows_the_traceback(configs: Path) -> None:
+    edit(configs / "robots/ra610.toml", 'tool_frame = "tool"', 'tool_frame = "gripper"')
+    result = runner.invoke(app, ["--debug", "validate", str(configs / CASE1)])
+    assert result.exit_code != 0 and result.exception is not None
+    assert "gripper" in str(result.exception)
