@@ -127,7 +127,9 @@ def test_rank_loss_names_the_components(configs: Path) -> None:
     edit(configs / "robots/ra610.toml", 'tool_frame = "tool"', 'tool_frame = "link_2"')
     code, out = run_validate(configs)
     assert code == 2
-    assert "constraint Jacobian loses rank at path sample 0" in out
+    assert (
+        "constraint Jacobian loses rank at path sample 0 (P = (5.977, 1269.977, 169.330) mm" in out
+    )
     assert "components eps_p1, eps_p2, eps_o1 are dependent" in out, out
 
 

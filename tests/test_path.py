@@ -106,7 +106,9 @@ def test_unreachable_path_names_the_sample(robot: Robot) -> None:
     circle = circle_from(np.array([0.0, 3.0, 0.2]), 0.02, np.ones(3))
     task = contour_task(circle, np.array([0.0, 0.0, -1.0]), 0.0, robot.m)
     feedrate = scurve(circle.circumference, 0.1, 0.3, 1.5, 1e-2)
-    with pytest.raises(InputError, match=r"path sample 0 is out of reach .*P = \(-8.165, 2991.835, 216.330\) mm"):
+    with pytest.raises(
+        InputError, match=r"path sample 0 is out of reach .*P = \(-8.165, 2991.835, 216.330\) mm"
+    ):
         build_path(robot, task, feedrate, SEED_Q)
 
 

@@ -45,7 +45,11 @@ def validate(experiment: ExperimentArg) -> None:
     }
 
     console.print(f"[bold]{loaded.config.name}[/]  {loaded.config.description}")
-    for label, file in (("robot", loaded.robot_file), ("URDF", loaded.urdf_file), ("path", loaded.path_file)):
+    for label, file in (
+        ("robot", loaded.robot_file),
+        ("URDF", loaded.urdf_file),
+        ("path", loaded.path_file),
+    ):
         console.print(f"  {label:5} {os.path.normpath(file)}")
     joints = Table(
         title=f"Closed loop per joint (Kp 1/s², Kd 1/s, ωn rad/s); discrete zeros at Ts = "
@@ -76,8 +80,12 @@ def validate(experiment: ExperimentArg) -> None:
     summary.add_row("period", f"{fr.period:.4f} s", "")
     summary.add_row("samples T", f"{fr.samples}", "")
     summary.add_row("peak feedrate", f"{np.max(np.abs(fr.v)) * 1e3:.4f} mm/s", f"{f.v_max_mm_s:g}")
-    summary.add_row("peak acceleration", f"{np.max(np.abs(fr.a)) * 1e3:.4f} mm/s²", f"{f.a_max_mm_s2:g}")
-    summary.add_row("peak jerk", f"{np.max(np.abs(fr.jerk())) * 1e3:.4f} mm/s³", f"{f.j_max_mm_s3:g}")
+    summary.add_row(
+        "peak acceleration", f"{np.max(np.abs(fr.a)) * 1e3:.4f} mm/s²", f"{f.a_max_mm_s2:g}"
+    )
+    summary.add_row(
+        "peak jerk", f"{np.max(np.abs(fr.jerk())) * 1e3:.4f} mm/s³", f"{f.j_max_mm_s3:g}"
+    )
     summary.add_row("IK residual max", f"{np.max(path.ik_residual):.2e}", "1e-10")
     summary.add_row("σmin constraint Jacobian", f"{np.min(path.sigma_min):.4f}", "row-normalised")
     summary.add_row("servo", f"{scenario.servo_ticks} tick(s) per sample", "")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 
 class Strict(BaseModel):
@@ -201,6 +201,88 @@ class SimulationConfig(Strict):
     )
 
 
+Stage = Literal["noise", "quantization", "filter"]
+
+
+class NoiseConfig(Strict):
+    """Measurement noise w(t) on every joint (SPEC section 5)."""
+
+    frequencies_hz: list[float] = Field(
+        default=[55.0, 65.0], description="Frequencies of the sinusoidal components, Hz."
+    )
+    amplitudes_rad: list[float] = Field(
+        default=[1e-6, 1e-6], description="Amplitude of each sinusoid, rad (one per frequency)."
+    )
+    random_rad: float = Field(
+        default=0.8e-6, ge=0.0, description="Scale of the uniform [0, 1) random part, rad."
+    )
+
+    @model_validator(mode="after")
+    def _one_amplitude_per_frequency(self) -> NoiseConfig:
+        if len(self.frequencies_hz) != len(self.amplitudes_rad):
+            raise ValueError(
+                f"expected one amplitude per frequency: {len(self.frequencies_hz)} frequencies, "
+                f"found {len(self.amplitudes_rad)} amplitudes"
+            )
+        return self
+
+
+class QuantizationConfig(Strict):
+    """Encoder quantization."""
+
+    bits_per_revolution: int = Field(default=17, ge=1, le=40, description="Encoder resolution.")
+    gear_ratio: float = Field(
+        default=1.0, gt=0.0, description="Motor turns per joint turn (encoder on the motor)."
+    )
+
+
+class FilterConfig(Strict):
+    """Causal Butterworth low-pass filter on the encoder signals."""
+
+    cutoff_hz: float = Field(default=50.0, gt=0.0, description="Cutoff frequency, Hz.")
+    order: Literal[1, 2] = Field(default=2, description="Filter order, 1 or 2.")
+
+
+class MeasurementConfig(Strict):
+    """What the sensors add between the true joint state and the servo and the learning."""
+
+    learning: list[Stage] = Field(
+        default=[],
+        description="Stages applied to the learning measurement y, from: noise, quantization, "
+        "filter (always in that order).",
+    )
+    servo: list[Stage] = Field(
+        default=[], description="Stages applied to the servo's position feedback."
+    )
+    velocity: Literal["true", "difference"] = Field(
+        default="true",
+        description="Servo velocity feedback: the true velocity, or the backward difference of the "
+        "servo's position feedback over one tick.",
+    )
+    noise: NoiseConfig = Field(default_factory=NoiseConfig, description="Noise w(t).")
+    quantization: QuantizationConfig = Field(
+        default_factory=QuantizationConfig, description="Encoder quantization."
+    )
+    filter: FilterConfig = Field(default_factory=FilterConfig, description="Low-pass filter.")
+
+
+class AnalysisConfig(Strict):
+    """How executions are judged after the fact (no effect on the run itself)."""
+
+    local_divergence_factor: float = Field(
+        default=2.0,
+        gt=1.0,
+        description="A sample diverges locally when its position contour error exceeds this factor "
+        "times its own best in the earlier executions (and the floor).",
+    )
+    floor_mm: float = Field(
+        default=1e-3,
+        ge=0.0,
+        description="Smallest position contour error that can count as local divergence, mm; "
+        "raised to the quantization and noise floor when those are simulated.",
+    )
+
+
 class GuardConfig(Strict):
     """Divergence guard: a run stops with exit code 3 when any bound is crossed."""
 
@@ -224,5 +306,11 @@ class ExperimentConfig(Strict):
     regulator: RegulatorRef = Field(description="How Theta is chosen.")
     simulation: SimulationConfig = Field(
         default_factory=SimulationConfig, description="Integration of the true robot."
+    )
+    measurement: MeasurementConfig = Field(
+        default_factory=MeasurementConfig, description="Sensors: noise, quantization, filter."
+    )
+    analysis: AnalysisConfig = Field(
+        default_factory=AnalysisConfig, description="Local divergence and noise floor."
     )
     guard: GuardConfig = Field(default_factory=GuardConfig, description="Divergence guard.")

@@ -59,7 +59,7 @@ def locate(text: str, loc: tuple[int | str, ...]) -> int | None:
             current = [part.strip().strip('"') for part in m.group(1).split(".")]
             continue
         if assign.match(line):
-            if current == tables or (tables and current[-len(tables):] == tables):
+            if current == tables or (tables and current[-len(tables) :] == tables):
                 return number
             if fallback is None:
                 fallback = number
@@ -85,6 +85,23 @@ def _describe(error: dict[str, Any]) -> str:
     return text
 
 
+def _data_path(data: Any, loc: tuple[Any, ...], missing: bool) -> tuple[Any, ...]:
+    """Keep the parts of a pydantic location that exist in ``data`` (drops union tags)."""
+    path: list[Any] = []
+    node = data
+    for i, key in enumerate(loc):
+        last = i == len(loc) - 1
+        if isinstance(node, dict) and key in node:
+            path.append(key)
+            node = node[key]
+        elif isinstance(node, list) and isinstance(key, int) and key < len(node):
+            path.append(key)
+            node = node[key]
+        elif last and (missing or isinstance(node, dict)):
+            path.append(key)  # a missing or unknown key: name it
+    return tuple(path)
+
+
 def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
     """Validate ``data`` against ``model``; on failure raise one InputError line for the first error."""
     try:
@@ -94,7 +111,7 @@ def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
         errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
         first = errors[0]
         loc = tuple(first["loc"])
-        clean = tuple(k for k in loc if not (isinstance(k, str) and "[" in k or k == "function"))
+        clean = _data_path(data, loc, missing=first["type"] == "missing")
         field = ".".join(str(k) for k in clean) or "(top level)"
         line = locate(text, clean)
         where = f"{path}:{line}" if line else str(path)

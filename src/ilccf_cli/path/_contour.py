@@ -20,6 +20,7 @@ dP/dq = Jv and dO/dq = -[O]x Jw.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,27 +93,34 @@ class ContourTask:
             the tangential component eps_t is appended (p = 6), else p = 5.
         """
         c = self.circle
-        d = kin.P - c.center
+        P = kin.P
         O = kin.R[:, 2]
-        dO = np.cross(kin.Jw.T, O).T  # (3, m): column i is Jw_i x O
-        m = len(q)
+        d = P - c.center
+        # Rows of G act on the stacked Jacobian [Jv; Jw]: d eps = G [dP; omega], using
+        # d(u . O) = u . (omega x O) = (O x u) . omega.
+        ox, oy, oz = O
+        S = np.array([[0.0, -oz, oy], [oz, 0.0, -ox], [-oy, ox, 0.0]])  # S v = O x v
+        w1, w2 = S @ self.u1, S @ self.u2
+        rows = [
+            [2.0 * d[0], 2.0 * d[1], 2.0 * d[2], 0.0, 0.0, 0.0],
+            [*c.normal, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, *w1],
+            [0.0, 0.0, 0.0, *w2],
+        ]
+        values = [d @ d - c.radius**2, c.normal @ d, self.u1 @ O, self.u2 @ O]
         tangential = Pd is not None and tangent is not None
-        p = 6 if tangential else 5
-        eps = np.empty(p)
-        J = np.zeros((p, m))
-        eps[0] = d @ d - c.radius**2
-        J[0] = 2.0 * (d @ kin.Jv)
-        eps[1] = c.normal @ d
-        J[1] = c.normal @ kin.Jv
-        eps[2] = self.u1 @ O
-        J[2] = self.u1 @ dO
-        eps[3] = self.u2 @ O
-        J[3] = self.u2 @ dO
-        eps[4] = q[self.q6_index] - self.q6
+        if tangential:
+            rows.append([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # eps_q6 row, set below
+            rows.append([*tangent, 0.0, 0.0, 0.0])
+        else:
+            rows.append([0.0] * 6)
+        J = np.array(rows) @ kin.J
+        J[4] = 0.0
         J[4, self.q6_index] = 1.0
-        if Pd is not None and tangent is not None:
-            eps[5] = tangent @ (kin.P - Pd)
-            J[5] = tangent @ kin.Jv
+        values.append(q[self.q6_index] - self.q6)
+        if tangential:
+            values.append(tangent @ (P - Pd))
+        eps = np.array(values)
         return eps, J
 
 
@@ -168,22 +176,30 @@ def reported_errors(
     for k, qk in enumerate(q):
         P[k], R = robot.tool_pose(qk)
         O[k] = R[:, 2]
-    return 1e3 * position_contour_error(task.circle, P), orientation_contour_error(task.tool_axis, O)
+    return 1e3 * position_contour_error(task.circle, P), orientation_contour_error(
+        task.tool_axis, O
+    )
 
 
-def jacobian_rank(J: FloatArray, names: tuple[str, ...], tol: float = 1e-6) -> FloatArray:
+def jacobian_rank(
+    J: FloatArray,
+    names: tuple[str, ...],
+    tol: float = 1e-6,
+    label: Callable[[int], str] | None = None,
+) -> FloatArray:
     """Smallest singular value (N,) of the row-normalised constraint Jacobians J (N, p, m).
 
     Each row is scaled to unit norm first so that components in different units compare. A value
     below ``tol`` (or a row of zeros) means the constraints are dependent at that sample: an
-    InputError names the sample and the components involved.
+    InputError names the sample (through ``label(k)``, default ``"sample k"``) and the components.
     """
+    label = label or (lambda k: f"sample {k}")
     norms = np.linalg.norm(J, axis=2)
     for k, row in enumerate(norms):
         zero = [names[i] for i in np.flatnonzero(row < 1e-12)]
         if zero:
             raise InputError(
-                f"constraint Jacobian loses rank at sample {k}: {', '.join(zero)} "
+                f"constraint Jacobian loses rank at {label(k)}: {', '.join(zero)} "
                 "has zero gradient (a second-order constraint?)"
             )
     Jn = J / norms[:, :, None]
@@ -194,7 +210,7 @@ def jacobian_rank(J: FloatArray, names: tuple[str, ...], tol: float = 1e-6) -> F
         k = int(bad[0])
         involved = [names[i] for i in np.flatnonzero(np.abs(U[k, :, -1]) > 0.1)]
         raise InputError(
-            f"constraint Jacobian loses rank at sample {k} (smallest singular value "
+            f"constraint Jacobian loses rank at {label(k)} (smallest singular value "
             f"{smin[k]:.2e} after row scaling): components {', '.join(involved)} are dependent"
         )
     return smin

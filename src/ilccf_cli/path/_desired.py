@@ -53,7 +53,9 @@ class DesiredPath:
         return self.feedrate.ts
 
 
-def build_path(robot: Robot, task: ContourTask, feedrate: Feedrate, seed: FloatArray) -> DesiredPath:
+def build_path(
+    robot: Robot, task: ContourTask, feedrate: Feedrate, seed: FloatArray
+) -> DesiredPath:
     """Sample the circle along the feedrate, solve the inverse kinematics and check the rank.
 
     Raises InputError for a sample out of reach, outside the limits, or where the constraint

@@ -51,9 +51,7 @@ class Feedrate:
         return np.diff(self.a) / self.ts
 
 
-def scurve(
-    length: float, v_max: float, a_max: float, j_max: float, ts: float
-) -> Feedrate:
+def scurve(length: float, v_max: float, a_max: float, j_max: float, ts: float) -> Feedrate:
     """Rest-to-rest jerk-limited profile over ``length`` metres, sampled every ``ts`` seconds.
 
     Parameters

@@ -23,14 +23,12 @@ class IKFailure(ValueError):
 def _residual_and_jacobian(
     robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """IK residual F (6,) = [P(q) - P; eps_o1; eps_o2; eps_q6], its Jacobian G (6, m), tool axis."""
     kin = robot.kinematics(q)
-    O = kin.R[:, 2]
-    dO = np.cross(kin.Jw.T, O).T
-    F = np.concatenate(
-        [kin.P - P, [task.u1 @ O, task.u2 @ O, q[task.q6_index] - task.q6]]
-    )
-    G = np.vstack([kin.Jv, task.u1 @ dO, task.u2 @ dO, np.eye(len(q))[task.q6_index]])
-    return F, G, O
+    eps, J = task.error(kin, q)
+    F = np.concatenate([kin.P - P, eps[2:]])
+    G = np.vstack([kin.Jv, J[2:]])
+    return F, G, kin.R[:, 2]
 
 
 def solve_pose(
@@ -67,14 +65,11 @@ def solve_pose(
     raise IKFailure(f"no convergence (residual {residual:.2e})", q)
 
 
-def _check_rank(
-    robot: Robot, task: ContourTask, q: FloatArray, names: tuple[str, ...], k: int, pose: str
-) -> float:
-    _, J = task.error(robot.kinematics(q), q)
-    try:
-        return float(jacobian_rank(J[None], names)[0])
-    except InputError as exc:
-        raise InputError(f"{str(exc).replace('sample 0', f'path sample {k}')}: {pose}") from None
+def _pose(task: ContourTask, P: FloatArray) -> str:
+    return (
+        f"P = ({', '.join(f'{1e3 * x:.3f}' for x in P)}) mm, "
+        f"O = ({', '.join(f'{x:g}' for x in task.tool_axis)})"
+    )
 
 
 def path_ik(
@@ -106,32 +101,33 @@ def path_ik(
     N = len(P)
     q = np.empty((N, robot.m))
     residual = np.empty(N)
-    sigma_min = np.empty(N)
     names = task.components(tangential=False)
     guess = np.asarray(seed, dtype=float)
     for k in range(N):
-        pose = (
-            f"P = ({', '.join(f'{1e3 * x:.3f}' for x in P[k])}) mm, "
-            f"O = ({', '.join(f'{x:g}' for x in task.tool_axis)})"
-        )
         try:
             q[k], residual[k] = solve_pose(robot, task, P[k], guess)
         except IKFailure as exc:
             # Say why when the constraints themselves are dependent where Newton got stuck.
-            _check_rank(robot, task, exc.q, names, k, pose)
-            raise InputError(f"path sample {k} is out of reach or singular ({exc}): {pose}") from None
-        sigma_min[k] = _check_rank(robot, task, q[k], names, k, pose)
+            where = f"path sample {k} ({_pose(task, P[k])})"
+            _, J = task.error(robot.kinematics(exc.q), exc.q)
+            jacobian_rank(J[None], names, label=lambda _: where)
+            raise InputError(
+                f"path sample {k} is out of reach or singular ({exc}): {_pose(task, P[k])}"
+            ) from None
         outside = np.flatnonzero((q[k] < robot.lower) | (q[k] > robot.upper))
         if len(outside):
             j = int(outside[0])
             raise InputError(
                 f"path sample {k} needs {robot.joint_names[j]} = {q[k, j]:.4f} rad, outside its "
-                f"limits [{robot.lower[j]:.4f}, {robot.upper[j]:.4f}]: {pose}"
+                f"limits [{robot.lower[j]:.4f}, {robot.upper[j]:.4f}]: {_pose(task, P[k])}"
             )
-        if k and np.max(np.abs(q[k] - q[k - 1])) > max_step:
+        jump = float(np.max(np.abs(q[k] - q[k - 1]))) if k else 0.0
+        if jump > max_step:
             raise InputError(
-                f"path sample {k}: inverse kinematics jumps by "
-                f"{np.max(np.abs(q[k] - q[k - 1])):.3f} rad (a singularity or branch change): {pose}"
+                f"path sample {k}: inverse kinematics jumps by {jump:.3f} rad (a singularity or "
+                f"branch change): {_pose(task, P[k])}"
             )
         guess = q[k]
+    J = np.array([task.error(robot.kinematics(qk), qk)[1] for qk in q])
+    sigma_min = jacobian_rank(J, names, label=lambda k: f"path sample {k} ({_pose(task, P[k])})")
     return q, residual, sigma_min

@@ -26,14 +26,22 @@ class Kinematics:
     ----------
     P : (3,) tool position, m.
     R : (3, 3) tool orientation (columns: tool axes in the base frame).
-    Jv : (3, m) linear velocity Jacobian of the tool origin, m/rad.
-    Jw : (3, m) angular velocity Jacobian in the base frame, 1/1.
+    J : (6, m) base-frame Jacobian of the tool origin: rows 0-2 linear (m/rad), 3-5 angular.
     """
 
     P: FloatArray
     R: FloatArray
-    Jv: FloatArray
-    Jw: FloatArray
+    J: FloatArray
+
+    @property
+    def Jv(self) -> FloatArray:  # noqa: N802 - named like the maths
+        """(3, m) linear velocity Jacobian, m/rad."""
+        return self.J[:3]
+
+    @property
+    def Jw(self) -> FloatArray:  # noqa: N802
+        """(3, m) angular velocity Jacobian, 1."""
+        return self.J[3:]
 
 
 class Robot:
@@ -73,7 +81,7 @@ class Robot:
             self.model, self.data, q, self.tool_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
         placement = self.data.oMf[self.tool_id]
-        return Kinematics(placement.translation.copy(), placement.rotation.copy(), J[:3], J[3:])
+        return Kinematics(placement.translation.copy(), placement.rotation.copy(), J)
 
     # --- dynamics -------------------------------------------------------------------------------
     def rnea(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:

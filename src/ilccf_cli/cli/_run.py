@@ -1,0 +1,251 @@
+"""``ilccf learn`` and ``ilccf simulate``: run experiments and store every execution in HDF5."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from ilccf_cli.cli._app import app, console, handle_errors, report_error
+from ilccf_cli.config import LoadedExperiment, load_experiment, resolve
+from ilccf_cli.config._fuzzy import load_regulator
+from ilccf_cli.errors import DivergenceError, InputError
+from ilccf_cli.fuzzy import FixedRegulator, Regulator
+from ilccf_cli.simulation import build_scenario
+from ilccf_cli.simulation._analysis import measurement_floor_mm
+from ilccf_cli.simulation._measurement import build_measurement
+from ilccf_cli.simulation._run import Execution, RunSettings, make_design, run
+from ilccf_cli.storage import RunWriter
+
+ExperimentsArg = Annotated[
+    list[Path], typer.Argument(help="Experiment TOML file(s).", show_default=False)
+]
+OutputOpt = Annotated[
+    Path | None,
+    typer.Option("--output", "-o", help="Run file (one experiment only). Default: runs/<name>.h5."),
+]
+
+
+def _regulator(loaded: LoadedExperiment) -> tuple[Regulator, bool]:
+    """The experiment's regulator and whether its universes come from the baseline execution."""
+    ref = loaded.config.regulator
+    if ref.kind == "fixed":
+        return FixedRegulator(ref.rho), False
+    regulator = load_regulator(resolve(loaded.file, ref.file))
+    from_baseline = ref.universes == "baseline" or regulator.universes is None
+    return regulator, from_baseline
+
+
+def _datasets(e: Execution) -> dict[str, Any]:
+    data: dict[str, Any] = {
+        "time": e.time,
+        "r": e.r,
+        "y": e.response.y,
+        "q": e.response.q,
+        "qdot": e.response.qdot,
+        "tau": e.response.tau,
+        "eps": e.eps,
+        "e_position": e.e_position_mm,
+        "e_orientation": e.e_orientation_rad,
+        "e_position_true": e.e_position_true_mm,
+        "e_orientation_true": e.e_orientation_true_rad,
+        "local_divergence": e.local_divergence,
+    }
+    for name in ("theta", "r_next", "firing", "fallback"):
+        value = getattr(e, name)
+        if value is not None:
+            data[name] = value
+    return data
+
+
+def _summary(name: str, executions: list[Execution]) -> Table:
+    table = Table(title=f"{name}: contour errors per execution")
+    for column in ("execution", "RMS pos mm", "max pos mm", "RMS ori rad", "max ori rad", "note"):
+        table.add_column(column, justify="right" if column != "note" else "left")
+    best = min(executions, key=lambda e: e.metrics["rms_position_mm"]) if executions else None
+    for e in executions:
+        m = e.metrics
+        note = "baseline" if e.index == 0 else ""
+        if e is best and e.index:
+            note = "best"
+        if e.fallback is not None and e.fallback.any():
+            note += f" {int(e.fallback.sum())} fallback"
+        if e.diverged:
+            note = "[red]guard tripped[/]"
+        table.add_row(
+            str(e.index),
+            f"{m['rms_position_mm']:.5g}",
+            f"{m['max_position_mm']:.5g}",
+            f"{m['rms_orientation_rad']:.4e}",
+            f"{m['max_orientation_rad']:.4e}",
+            note.strip(),
+        )
+    return table
+
+
+def _run_one(loaded: LoadedExperiment, output: Path, learn: bool, executions: int) -> int:
+    """Run one experiment into ``output``; return its exit code (0, or 3 on divergence)."""
+    config = loaded.config
+    scenario = build_scenario(loaded)
+    regulator, from_baseline = _regulator(loaded) if learn else (None, False)
+    design = make_design(config.learning, scenario) if learn else None
+    floor = measurement_floor_mm(config.measurement, scenario, config.seed)
+    settings = RunSettings(
+        executions=executions,
+        learn=learn,
+        start=config.learning.start,
+        substeps=config.simulation.substeps,
+        guard=config.guard,
+        universes_from_baseline=from_baseline,
+        local_divergence_factor=config.analysis.local_divergence_factor,
+        floor_mm=max(config.analysis.floor_mm, floor),
+    )
+    measurement = build_measurement(
+        config.measurement, scenario.true_robot.m, scenario.ts, scenario.servo_ticks, config.seed
+    )
+    path = scenario.path
+    task = path.task
+    attrs = {
+        "name": config.name,
+        "description": config.description,
+        "experiment_file": str(loaded.file),
+        "seed": config.seed,
+        "mode": "learn" if learn else "simulate",
+        "design": design.name if design else "none",
+        "components": json.dumps(list(task.components(design.tangential if design else False))),
+        "regulator": regulator.kind if regulator else "none",
+        "rule_names": json.dumps(list(regulator.rule_names) if regulator else []),
+        "universes": np.asarray(
+            regulator.universes if regulator and regulator.universes is not None else []
+        ),
+        "universes_source": "file" if regulator and regulator.universes is not None else "none",
+        "config_files": json.dumps(loaded.texts),
+        "measurement_floor_mm": floor,
+        "local_divergence_floor_mm": settings.floor_mm,
+    }
+    path_group = {
+        "time": np.arange(path.samples + 1) * path.ts,
+        "P": path.P,
+        "tangent": path.tangent,
+        "q": path.q,
+        "center_m": task.circle.center,
+        "radius_m": task.circle.radius,
+        "normal": task.circle.normal,
+        "tool_axis": task.tool_axis,
+        "q6_rad": task.q6,
+        "joint_names": json.dumps(list(scenario.true_robot.joint_names)),
+    }
+    done: list[Execution] = []
+    writer = RunWriter(output, attrs, path_group)
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(bar_width=24),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[metrics]}"),
+    )
+    console.print(f"[bold]{config.name}[/] → {output}")
+    try:
+        with Progress(*columns, console=console, transient=False) as progress:
+            tasks = [
+                progress.add_task(
+                    "baseline   " if j == 0 else f"iteration {j}",
+                    total=path.samples,
+                    metrics="",
+                    start=j == 0,
+                )
+                for j in range(executions)
+            ]
+
+            def on_sample(j: int, k: int) -> None:
+                progress.update(tasks[j], completed=k)
+
+            def on_execution(e: Execution) -> None:
+                attrs = {"index": e.index, "kind": "baseline" if e.index == 0 else "learning"}
+                attrs.update(e.metrics)
+                attrs["diverged"] = e.diverged
+                if e.fallback is not None:
+                    attrs["fallback_count"] = int(e.fallback.sum())
+                if e.universes is not None:
+                    writer.set_root("universes", np.asarray(e.universes))
+                    writer.set_root("universes_source", "baseline")
+                writer.add(e.index, _datasets(e), attrs)
+                done.append(e)
+                m = e.metrics
+                progress.update(
+                    tasks[e.index],
+                    completed=path.samples,
+                    metrics=f"{m['rms_position_mm']:.4g} mm {m['rms_orientation_rad']:.3g} rad",
+                )
+                if e.index + 1 < executions:
+                    progress.start_task(tasks[e.index + 1])
+
+            run(scenario, settings, design, regulator, on_execution, measurement, on_sample)
+    except DivergenceError as exc:
+        message = f"{config.name}: diverged: {exc}"
+        writer.finish("diverged", message)
+        console.print(_summary(config.name, done))
+        console.print(f"kept {len(done)} execution(s) in {output}")
+        report_error(message, exc.exit_code)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        writer.finish("interrupted", "interrupted by the user")
+        console.print(f"interrupted: kept {len(done)} execution(s) in {output}")
+        raise
+    except BaseException:
+        if writer.count:
+            writer.finish("failed", "stopped by an error")
+        else:
+            writer.discard()
+        raise
+    writer.finish("complete")
+    console.print(_summary(config.name, done))
+    console.print(f"wrote {output}")
+    return 0
+
+
+def _outputs(loaded: list[LoadedExperiment], output: Path | None) -> list[Path]:
+    if output is not None and len(loaded) > 1:
+        raise InputError(f"--output names one file but {len(loaded)} experiments were given")
+    if output is not None:
+        return [output]
+    names = [item.config.name for item in loaded]
+    if len(set(names)) != len(names):
+        raise InputError(f"two experiments share a name; give each its own: {names}")
+    return [Path("runs") / f"{name}.h5" for name in names]
+
+
+def _run_all(experiments: list[Path], output: Path | None, learn: bool, count: int | None) -> None:
+    loaded = [load_experiment(file) for file in experiments]  # every config checked first
+    outputs = _outputs(loaded, output)
+    code = 0
+    for item, out in zip(loaded, outputs, strict=True):
+        executions = count if count is not None else item.config.learning.iterations + 1
+        code = max(code, _run_one(item, out, learn, executions))
+    if code:
+        raise typer.Exit(code)
+
+
+@app.command()
+@handle_errors
+def learn(experiments: ExperimentsArg, output: OutputOpt = None) -> None:
+    """Run online ILCC: a baseline execution and the configured learning iterations."""
+    _run_all(experiments, output, learn=True, count=None)
+
+
+@app.command()
+@handle_errors
+def simulate(
+    experiments: ExperimentsArg,
+    output: OutputOpt = None,
+    executions: Annotated[
+        int, typer.Option("--executions", "-n", min=1, help="Executions to run, all with r = q_d.")
+    ] = 1,
+) -> None:
+    """Run executions without learning (the baseline), as configured for the experiment."""
+    _run_all(experiments, output, learn=False, count=executions)

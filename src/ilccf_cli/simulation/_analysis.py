@@ -1,0 +1,63 @@
+"""After-the-fact analysis of executions: the measurement floor and local divergence."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.config._models import MeasurementConfig
+from ilccf_cli.path import position_contour_error
+from ilccf_cli.simulation._measurement import build_measurement, encoder_step
+from ilccf_cli.simulation._scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+
+def measurement_floor_mm(config: MeasurementConfig, scenario: Scenario, seed: int) -> float:
+    """RMS position contour error the learning would measure on a perfectly tracked path, mm.
+
+    The desired joint path q_d itself is passed through the learning measurement (noise,
+    quantization and filter as configured, noise drawn with ``seed``) and its position contour
+    error is taken. The learning cannot tell errors below this level from its own sensors. Zero
+    for an ideal measurement.
+    """
+    if not config.learning:
+        return 0.0
+    path = scenario.path
+    measurement = build_measurement(config, scenario.true_robot.m, scenario.ts, 1, seed)
+    measurement.reset(path.q[0], np.zeros(scenario.true_robot.m), path.samples)
+    y = np.array([measurement.position(k, q) for k, q in enumerate(path.q)])
+    robot, task = scenario.true_robot, path.task
+    P = np.array([robot.tool_pose(q)[0] for q in y[1:]])
+    return float(1e3 * np.sqrt(np.mean(position_contour_error(task.circle, P) ** 2)))
+
+
+def quantization_floor_mm(bits_per_revolution: int, gear_ratio: float, scenario: Scenario) -> float:
+    """Closed form of the quantization part of the floor (no filter), mm.
+
+    Each joint's reading errs by an independent amount uniform on one encoder step Delta, variance
+    Delta^2 / 12. The error moves the measured tool point by Jv e; its part across the path (the
+    tangential part is not contour error) has variance Delta^2 / 12 (||Jv||_F^2 - ||t^T Jv||^2).
+    The floor is the root of its mean over the path. Joints that do not move (their reading errs by
+    a constant) make this an estimate, checked against :func:`measurement_floor_mm` in the tests.
+    """
+    delta = encoder_step(bits_per_revolution, gear_ratio)
+    path, robot = scenario.path, scenario.true_robot
+    gain = np.empty(len(path.q))
+    for k, q in enumerate(path.q):
+        Jv = robot.kinematics(q).Jv
+        gain[k] = np.sum(Jv**2) - np.sum((path.tangent[k] @ Jv) ** 2)
+    return float(1e3 * delta * np.sqrt(np.mean(gain) / 12.0))
+
+
+def local_divergence(
+    e_position_mm: FloatArray, best_so_far_mm: FloatArray | None, factor: float, floor_mm: float
+) -> NDArray[np.bool_]:
+    """Samples (T,) whose position contour error grew past ``factor`` times their own best.
+
+    A sample k of execution j diverges locally when e_j(k) > factor * min_{i<j} e_i(k) and
+    e_j(k) > floor_mm. The baseline (no earlier execution) has none.
+    """
+    if best_so_far_mm is None:
+        return np.zeros(len(e_position_mm), dtype=bool)
+    return (e_position_mm > factor * best_so_far_mm) & (e_position_mm > floor_mm)

@@ -1,0 +1,226 @@
+"""The measurement stage between the true joint state and what the servo and the learning see.
+
+Stages (SPEC section 5), applied in this order to the signals they are configured to reach:
+
+- ``noise``: w(t) = (sum_i a_i sin(2 pi f_i t) + b rand(t)) rad on every joint, rand uniform on
+  [0, 1) from a seeded generator, t the run clock (it does not restart with each execution, so the
+  sinusoids are not repeated from one execution to the next and cannot be learnt).
+- ``quantization``: round to the encoder step 2 pi / (2^bits gear_ratio) rad at the joint.
+- ``filter``: a causal Butterworth low-pass (order 1 or 2) per joint, run at the rate of the
+  signal it filters; at the start of every execution it is set to steady state at the first
+  reading (the robot is at rest there).
+
+The encoder is read once per servo tick: noise and quantization of that reading are shared by every
+signal they reach. The learning measurement is the reading at the learning instants (one every
+``servo_ticks`` ticks). The servo's velocity feedback is either the true velocity or the backward
+difference of its own position feedback over one tick.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import butter, lfilter_zi
+
+from ilccf_cli.config._models import MeasurementConfig
+
+FloatArray = NDArray[np.float64]
+
+
+class Measurement(Protocol):
+    """What the sensors report. ``reset`` is called at the start of every execution."""
+
+    def reset(self, q0: FloatArray, v0: FloatArray, samples: int) -> None:
+        """Start an execution of ``samples`` learning samples from the state (q0, v0)."""
+        ...
+
+    def position(self, k: int, q: FloatArray) -> FloatArray:
+        """Measured joint positions y(k) (m,) for learning at sample k of the execution."""
+        ...
+
+    def servo(self, n: int, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Joint positions and velocities the servo feeds back at tick n of the execution."""
+        ...
+
+
+class IdealMeasurement:
+    """Perfect sensors: y = q, and the servo sees the true state."""
+
+    def reset(self, q0: FloatArray, v0: FloatArray, samples: int) -> None:
+        """Nothing to reset."""
+
+    def position(self, k: int, q: FloatArray) -> FloatArray:
+        """Return q unchanged."""
+        return q
+
+    def servo(self, n: int, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Return the true state."""
+        return q, v
+
+
+@dataclass(frozen=True)
+class Noise:
+    """w(t) = (sum_i amplitudes_rad[i] sin(2 pi frequencies_hz[i] t) + random_rad rand(t))."""
+
+    frequencies_hz: tuple[float, ...]
+    amplitudes_rad: tuple[float, ...]
+    random_rad: float
+
+
+class LowPass:
+    """Causal Butterworth low-pass per joint, direct form II transposed, one call per sample.
+
+    Parameters
+    ----------
+    cutoff_hz : cutoff frequency, Hz.
+    order : 1 or 2.
+    rate_hz : rate at which the filter is called, Hz.
+    m : number of joints.
+    """
+
+    def __init__(self, cutoff_hz: float, order: int, rate_hz: float, m: int) -> None:
+        b, a = butter(order, cutoff_hz, fs=rate_hz)
+        self.b, self.a = b / a[0], a / a[0]
+        self.zi = lfilter_zi(self.b, self.a)  # steady state for a unit input
+        self.z = np.zeros((len(self.b) - 1, m))
+
+    def reset(self, x0: FloatArray) -> None:
+        """Set the state to steady state at the input x0 (m,)."""
+        self.z = np.outer(self.zi, x0)
+
+    def __call__(self, x: FloatArray) -> FloatArray:
+        """Filter one sample x (m,)."""
+        b, a, z = self.b, self.a, self.z
+        y = b[0] * x + z[0]
+        for i in range(len(z) - 1):
+            z[i] = b[i + 1] * x + z[i + 1] - a[i + 1] * y
+        z[-1] = b[-1] * x - a[-1] * y
+        return y
+
+
+class StagedMeasurement:
+    """Noise, quantization and low-pass filtering on the learning and servo signals.
+
+    Parameters
+    ----------
+    m : number of joints.
+    ts : learning sample time, s; servo_ticks : servo ticks per learning sample.
+    noise : the noise, or None.
+    quantum_rad : encoder step at the joint, rad, or None.
+    cutoff_hz, order : the low-pass filter (cutoff None: no filter).
+    learning, servo : names of the stages ("noise", "quantization", "filter") each signal gets.
+    velocity : "true" or "difference" (servo velocity feedback).
+    rng : the seeded generator of rand(t); it advances from one execution to the next.
+    """
+
+    def __init__(
+        self,
+        m: int,
+        ts: float,
+        servo_ticks: int,
+        noise: Noise | None,
+        quantum_rad: float | None,
+        cutoff_hz: float | None,
+        order: int,
+        learning: tuple[str, ...],
+        servo: tuple[str, ...],
+        velocity: str,
+        rng: np.random.Generator,
+    ) -> None:
+        self.m, self.ts, self.ticks = m, ts, servo_ticks
+        self.tick = ts / servo_ticks
+        self.noise, self.quantum = noise, quantum_rad
+        self.learning, self.servo_stages, self.velocity = learning, servo, velocity
+        self.rng = rng
+        self.clock = 0.0  # run time at the start of the current execution, s
+        self.next_clock = 0.0
+        self.learn_filter = (
+            LowPass(cutoff_hz, order, 1.0 / ts, m) if cutoff_hz and "filter" in learning else None
+        )
+        self.servo_filter = (
+            LowPass(cutoff_hz, order, servo_ticks / ts, m)
+            if cutoff_hz and "filter" in servo
+            else None
+        )
+        self.w = np.zeros((1, m))
+        self.prev = np.zeros(m)
+
+    def reset(self, q0: FloatArray, v0: FloatArray, samples: int) -> None:
+        """Draw this execution's noise and set the filters to steady state at q0."""
+        self.clock = self.next_clock
+        self.next_clock = self.clock + samples * self.ts
+        ticks = samples * self.ticks + 1
+        if self.noise is not None:
+            t = self.clock + np.arange(ticks) * self.tick
+            w = self.noise.random_rad * self.rng.random((ticks, self.m))
+            for f, amp in zip(self.noise.frequencies_hz, self.noise.amplitudes_rad, strict=True):
+                w += (amp * np.sin(2.0 * np.pi * f * t))[:, None]
+            self.w = w
+        first_learning = self._reading(0, q0, self.learning)
+        if self.learn_filter is not None:
+            self.learn_filter.reset(first_learning)
+        first_servo = self._reading(0, q0, self.servo_stages)
+        if self.servo_filter is not None:
+            self.servo_filter.reset(first_servo)
+        self.prev = first_servo
+
+    def _reading(self, n: int, q: FloatArray, stages: tuple[str, ...]) -> FloatArray:
+        """The encoder reading at tick n through the noise and quantization in ``stages``."""
+        x = q
+        if self.noise is not None and "noise" in stages:
+            x = x + self.w[n]
+        if self.quantum is not None and "quantization" in stages:
+            x = self.quantum * np.round(x / self.quantum)
+        return x
+
+    def position(self, k: int, q: FloatArray) -> FloatArray:
+        """The learning measurement y(k)."""
+        y = self._reading(k * self.ticks, q, self.learning)
+        if self.learn_filter is not None:
+            y = self.learn_filter(y)
+        return y
+
+    def servo(self, n: int, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The servo's position and velocity feedback at tick n."""
+        x = self._reading(n, q, self.servo_stages)
+        if self.servo_filter is not None:
+            x = self.servo_filter(x)
+        if self.velocity == "difference":
+            v = (x - self.prev) / self.tick
+        self.prev = x
+        return x, v
+
+
+def encoder_step(bits_per_revolution: int, gear_ratio: float) -> float:
+    """Encoder resolution at the joint, rad: 2 pi / (2^bits gear_ratio)."""
+    return 2.0 * np.pi / (2.0**bits_per_revolution * gear_ratio)
+
+
+def build_measurement(
+    config: MeasurementConfig, m: int, ts: float, servo_ticks: int, seed: int
+) -> Measurement:
+    """The measurement stage an experiment describes (ideal when no stage is listed)."""
+    if not config.learning and not config.servo:
+        return IdealMeasurement()
+    used = set(config.learning) | set(config.servo)
+    n = config.noise
+    noise = Noise(tuple(n.frequencies_hz), tuple(n.amplitudes_rad), n.random_rad)
+    q = config.quantization
+    return StagedMeasurement(
+        m=m,
+        ts=ts,
+        servo_ticks=servo_ticks,
+        noise=noise if "noise" in used else None,
+        quantum_rad=encoder_step(q.bits_per_revolution, q.gear_ratio)
+        if "quantization" in used
+        else None,
+        cutoff_hz=config.filter.cutoff_hz if "filter" in used else None,
+        order=config.filter.order,
+        learning=tuple(config.learning),
+        servo=tuple(config.servo),
+        velocity=config.velocity,
+        rng=np.random.default_rng(seed),
+    )

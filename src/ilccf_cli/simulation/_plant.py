@@ -1,0 +1,144 @@
+"""The simulated plant: the true robot under a digital computed-torque PD servo.
+
+Every servo tick the servo reads the (measured) joint state, computes u = Kp (r - q) - Kd qdot and
+tau = RNEA(nominal, q, qdot, u) (SPEC eq. 2-3) and holds tau until the next tick, while the true
+rigid-body dynamics are integrated with fixed-step RK4. The learning command r(k) is held over the
+learning sample, which spans ``servo_ticks`` servo ticks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from ilccf_cli.errors import DivergenceError
+from ilccf_cli.robot import Robot
+from ilccf_cli.simulation._measurement import Measurement
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PlantResponse:
+    """Signals of one execution of T samples.
+
+    Attributes
+    ----------
+    q, qdot : (T + 1, m) true joint positions (rad) and velocities (rad/s) at k = 0..T.
+    y : (T + 1, m) measured joint positions at k = 0..T, rad (what learning sees).
+    tau : (T, m) torque applied over the first servo tick of each sample k = 0..T-1, N m.
+    """
+
+    q: FloatArray
+    qdot: FloatArray
+    y: FloatArray
+    tau: FloatArray
+
+
+class Plant:
+    """True robot + digital servo with the nominal model.
+
+    Parameters
+    ----------
+    true_robot, nominal_robot : Robot
+        The simulated arm and the model inside the computed torque.
+    kp, kd : (m,) PD gains, 1/s^2 and 1/s.
+    ts : learning sample time, s.
+    servo_ticks : servo ticks per learning sample (servo rate = servo_ticks / ts).
+    substeps : RK4 steps per servo tick.
+    """
+
+    def __init__(
+        self,
+        true_robot: Robot,
+        nominal_robot: Robot,
+        kp: FloatArray,
+        kd: FloatArray,
+        ts: float,
+        servo_ticks: int = 1,
+        substeps: int = 1,
+    ) -> None:
+        self.true_robot = true_robot
+        self.nominal_robot = nominal_robot
+        self.kp = np.asarray(kp, dtype=float)
+        self.kd = np.asarray(kd, dtype=float)
+        self.ts = ts
+        self.servo_ticks = servo_ticks
+        self.substeps = substeps
+
+    def run(
+        self,
+        r: FloatArray,
+        q0: FloatArray,
+        v0: FloatArray,
+        measurement: Measurement,
+        on_sample: Callable[[int], None] | None = None,
+    ) -> PlantResponse:
+        """Run one execution of len(r) samples from the state (q0, v0).
+
+        Parameters
+        ----------
+        r : (T, m) commands, rad.
+        q0, v0 : (m,) initial joint positions and velocities.
+        measurement : the measurement stage (reset by the caller for this execution).
+        on_sample : called with k every 64 samples (progress display).
+
+        Raises
+        ------
+        DivergenceError
+            A joint state that is not finite or a joint outside its limits, naming the sample.
+        """
+        T, m = r.shape
+        model_t, data_t = self.true_robot.model, self.true_robot.data
+        model_n, data_n = self.nominal_robot.model, self.nominal_robot.data
+        lower, upper = self.true_robot.lower, self.true_robot.upper
+        kp, kd = self.kp, self.kd
+        h = self.ts / (self.servo_ticks * self.substeps)
+        q = np.array(q0, dtype=float)
+        v = np.array(v0, dtype=float)
+        Q = np.empty((T + 1, m))
+        V = np.empty((T + 1, m))
+        Y = np.empty((T + 1, m))
+        tau_log = np.empty((T, m))
+        Q[0], V[0] = q, v
+        Y[0] = measurement.position(0, q)
+        aba = pin.aba
+        for k in range(T):
+            rk = r[k]
+            for n in range(self.servo_ticks):
+                qm, vm = measurement.servo(k * self.servo_ticks + n, q, v)
+                tau = pin.rnea(model_n, data_n, qm, vm, kp * (rk - qm) - kd * vm)
+                if n == 0:
+                    tau_log[k] = tau
+                for _ in range(self.substeps):
+                    a1 = aba(model_t, data_t, q, v, tau).copy()
+                    q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+                    a2 = aba(model_t, data_t, q2, v2, tau).copy()
+                    q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+                    a3 = aba(model_t, data_t, q3, v3, tau).copy()
+                    q4, v4 = q + h * v3, v + h * a3
+                    a4 = aba(model_t, data_t, q4, v4, tau)
+                    q = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
+                    v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            Q[k + 1], V[k + 1] = q, v
+            Y[k + 1] = measurement.position(k + 1, q)
+            if on_sample is not None and (k + 1) % 64 == 0:
+                on_sample(k + 1)
+        # Checked once per execution: a state past a limit or not finite only makes the rest of
+        # the execution meaningless, and the first offending sample is reported either way.
+        bad = ~(np.isfinite(Q).all(axis=1) & np.isfinite(V).all(axis=1))
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise DivergenceError(f"the joint state is not finite at sample {k}")
+        outside = (Q < lower) | (Q > upper)
+        if outside.any():
+            k, j = (int(i) for i in np.argwhere(outside)[0])
+            raise DivergenceError(
+                f"{self.true_robot.joint_names[j]} left its limits at sample {k}: "
+                f"{Q[k, j]:.4f} rad outside [{lower[j]:.4f}, {upper[j]:.4f}]"
+            )
+        return PlantResponse(Q, V, Y, tau_log)

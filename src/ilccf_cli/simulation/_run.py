@@ -1,0 +1,275 @@
+"""Executions and learning runs: plant, contour error, regulator and online learner together.
+
+An execution j applies r_j (T, m) to the plant. At each sample k + 1 the controller measures
+y(k + 1), forms eps(k + 1) and J(k + 1), asks the regulator for Theta(k + 1) and lets the online
+learner compute row k: r_{j+1}(k) = r_j(k) + Delta r(k). The learner only ever sees data up to
+sample k + 1 when it produces row k, so it can run after the plant pass of the execution in sample
+order with the same result as interleaved with it; the simulation does that (it lets the
+regulator and the contour error be evaluated in batches), and `check-timing` measures the
+per-sample work as it would run interleaved on a real controller.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.config._models import (
+    GuardConfig,
+    PaperDesign,
+    RobustDesign,
+    UntruncatedDesign,
+)
+from ilccf_cli.errors import DivergenceError
+from ilccf_cli.fuzzy import Regulator
+from ilccf_cli.learning import (
+    DiscreteLoop,
+    StateSpaceLearner,
+    TruncatedLearner,
+    sampled_data_loop,
+    surrogate_loop,
+    zoh_loop,
+)
+from ilccf_cli.path import contour_errors, orientation_contour_error, position_contour_error
+from ilccf_cli.simulation._measurement import IdealMeasurement, Measurement
+from ilccf_cli.simulation._analysis import local_divergence
+from ilccf_cli.simulation._plant import Plant, PlantResponse
+from ilccf_cli.simulation._scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+#: Smallest universe taken from a baseline execution (in the component's unit): a component whose
+#: measured error is exactly zero there (q6 behind a 17-bit encoder, say) still needs a universe.
+UNIVERSE_FLOOR = 1e-9
+LearningDesign = PaperDesign | RobustDesign | UntruncatedDesign
+
+
+@dataclass(frozen=True)
+class Design:
+    """A learning design resolved to a loop, a component count and a learner."""
+
+    name: str
+    loop: DiscreteLoop
+    tangential: bool
+    learner: TruncatedLearner | StateSpaceLearner
+
+    @property
+    def components(self) -> int:
+        """Number of error components p (5, or 6 with the tangential one)."""
+        return 6 if self.tangential else 5
+
+
+def make_design(learning: LearningDesign, scenario: Scenario) -> Design:
+    """Build the loop and the online learner of a design (SPEC section 3)."""
+    kp, kd, ts = scenario.kp, scenario.kd, scenario.ts
+
+    def base(model: str) -> DiscreteLoop:
+        if model == "zoh":
+            return zoh_loop(kp, kd, ts)
+        return sampled_data_loop(kp, kd, ts, scenario.servo_ticks)
+
+    if isinstance(learning, PaperDesign):
+        loop = zoh_loop(kp, kd, ts)
+        return Design("paper", loop, False, TruncatedLearner(loop, learning.n_e, 5))
+    if isinstance(learning, RobustDesign):
+        loop = surrogate_loop(base(learning.model))
+        return Design("robust", loop, True, TruncatedLearner(loop, learning.n_e, 6))
+    loop = base(learning.model)
+    if learning.surrogate:
+        loop = surrogate_loop(loop)
+    p = 6 if learning.tangential else 5
+    return Design("untruncated", loop, learning.tangential, StateSpaceLearner(loop, p))
+
+
+@dataclass
+class Execution:
+    """Signals and metrics of one execution (see the README's HDF5 layout for the shapes)."""
+
+    index: int
+    time: FloatArray
+    r: FloatArray
+    response: PlantResponse
+    eps: FloatArray
+    e_position_mm: FloatArray
+    e_orientation_rad: FloatArray
+    e_position_true_mm: FloatArray
+    e_orientation_true_rad: FloatArray
+    local_divergence: NDArray[np.bool_]
+    theta: FloatArray | None = None
+    r_next: FloatArray | None = None
+    firing: FloatArray | None = None
+    fallback: NDArray[np.bool_] | None = None
+    diverged: str = ""
+    universes: FloatArray | None = None
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+def metrics(e_position_mm: FloatArray, e_orientation_rad: FloatArray) -> dict[str, float]:
+    """RMS and max of the contour errors over k = 1..T."""
+    return {
+        "rms_position_mm": float(np.sqrt(np.mean(e_position_mm**2))),
+        "max_position_mm": float(np.max(e_position_mm)),
+        "rms_orientation_rad": float(np.sqrt(np.mean(e_orientation_rad**2))),
+        "max_orientation_rad": float(np.max(e_orientation_rad)),
+    }
+
+
+def reported(scenario: Scenario, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Position (mm) and orientation (rad) contour errors (N,) at joint positions q (N, m)."""
+    task = scenario.path.task
+    robot = scenario.true_robot
+    P = np.empty((len(q), 3))
+    O = np.empty((len(q), 3))
+    for k, qk in enumerate(q):
+        P[k], R = robot.tool_pose(qk)
+        O[k] = R[:, 2]
+    e_position = 1e3 * position_contour_error(task.circle, P)
+    return e_position, orientation_contour_error(task.tool_axis, O)
+
+
+def _eps(scenario: Scenario, y: FloatArray, tangential: bool) -> tuple[FloatArray, FloatArray]:
+    """Contour error (T, p) and its Jacobian (T, p, m) at the measured y(1..T)."""
+    path = scenario.path
+    if tangential:
+        return contour_errors(scenario.true_robot, path.task, y[1:], path.P[1:], path.tangent[1:])
+    return contour_errors(scenario.true_robot, path.task, y[1:])
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How executions follow each other."""
+
+    executions: int
+    learn: bool
+    start: str  # "rest" | "continuous"
+    substeps: int
+    guard: GuardConfig
+    universes_from_baseline: bool = False
+    local_divergence_factor: float = 2.0
+    floor_mm: float = 1e-3
+
+
+def run(
+    scenario: Scenario,
+    settings: RunSettings,
+    design: Design | None,
+    regulator: Regulator | None,
+    on_execution: Callable[[Execution], None],
+    measurement: Measurement | None = None,
+    on_sample: Callable[[int, int], None] | None = None,
+) -> list[Execution]:
+    """Run ``settings.executions`` executions; learn between them if ``settings.learn``.
+
+    Parameters
+    ----------
+    scenario : robots, gains and the desired path.
+    settings : number of executions, learning on/off, start mode, guard.
+    design, regulator : the learning design and the Theta regulator (needed when learning).
+    on_execution : called with each completed execution, in order (to store it at once).
+    measurement : the measurement stage (ideal if omitted).
+    on_sample : progress callback (execution index, sample).
+
+    Raises
+    ------
+    DivergenceError
+        When the plant state leaves the joint limits or is not finite (the execution is dropped),
+        or when a contour error exceeds the guard (the execution is passed to ``on_execution``
+        with ``diverged`` set before the error is raised).
+    """
+    path = scenario.path
+    T = path.samples
+    measurement = measurement or IdealMeasurement()
+    plant = Plant(
+        scenario.true_robot,
+        scenario.nominal_robot,
+        scenario.kp,
+        scenario.kd,
+        scenario.ts,
+        scenario.servo_ticks,
+        settings.substeps,
+    )
+    time = np.arange(T + 1) * scenario.ts
+    r = path.q[:T].copy()
+    q0, v0 = path.q[0].copy(), np.zeros(scenario.true_robot.m)
+    tangential = design.tangential if design is not None else False
+    done: list[Execution] = []
+    best_so_far: FloatArray | None = None
+    for j in range(settings.executions):
+        if settings.start == "rest" or j == 0:
+            q0, v0 = path.q[0].copy(), np.zeros(scenario.true_robot.m)
+        measurement.reset(q0, v0, T)
+        progress = (lambda k, j=j: on_sample(j, k)) if on_sample is not None else None
+        try:
+            response = plant.run(r, q0, v0, measurement, progress)
+        except DivergenceError as exc:
+            raise DivergenceError(f"execution {j}: {exc}") from None
+        eps, J = _eps(scenario, response.y, tangential)
+        e_pos, e_ori = reported(scenario, response.y[1:])
+        if np.array_equal(response.y, response.q):
+            e_pos_true, e_ori_true = e_pos, e_ori
+        else:
+            e_pos_true, e_ori_true = reported(scenario, response.q[1:])
+        local = local_divergence(
+            e_pos, best_so_far, settings.local_divergence_factor, settings.floor_mm
+        )
+        best_so_far = e_pos if best_so_far is None else np.minimum(best_so_far, e_pos)
+        execution = Execution(
+            j, time, r, response, eps, e_pos, e_ori, e_pos_true, e_ori_true, local
+        )
+        execution.metrics = metrics(e_pos, e_ori)
+        true_metrics = metrics(e_pos_true, e_ori_true)
+        execution.metrics.update({f"{k}_true": v for k, v in true_metrics.items()})
+        execution.metrics["local_divergence_count"] = int(local.sum())
+        bound = _guard(settings.guard, e_pos, e_ori)
+        if bound:
+            execution.diverged = bound
+            on_execution(execution)
+            done.append(execution)
+            raise DivergenceError(f"execution {j}: {bound}")
+        if settings.learn and design is not None and regulator is not None:
+            if j == 0 and settings.universes_from_baseline:
+                observed = np.max(np.abs(eps[:, :5]), axis=0)
+                regulator = regulator.with_universes(np.maximum(observed, UNIVERSE_FLOOR))
+                execution.universes = regulator.universes
+            out = regulator.evaluate(eps[:, :5])
+            theta = out.theta
+            if tangential:  # Theta_t = 1: learning leaves the timing along the path alone (R2)
+                theta = np.hstack([theta, np.ones((T, 1))])
+            learner = design.learner
+            learner.reset()
+            dr = np.empty_like(r)
+            for k in range(T):
+                dr[k] = learner.step(eps[k], J[k], theta[k])
+            execution.theta, execution.firing, execution.fallback = theta, out.firing, out.fallback
+            execution.r_next = r + dr
+            if not np.all(np.isfinite(execution.r_next)):
+                execution.diverged = "the learnt command is not finite"
+                on_execution(execution)
+                raise DivergenceError(f"execution {j}: the learnt command is not finite")
+        on_execution(execution)
+        done.append(execution)
+        if execution.r_next is not None:
+            r = execution.r_next
+        q0, v0 = response.q[-1].copy(), response.qdot[-1].copy()
+    return done
+
+
+def _guard(guard: GuardConfig, e_pos: FloatArray, e_ori: FloatArray) -> str:
+    """The guard's verdict on one execution: "" or what was exceeded."""
+    if not (np.all(np.isfinite(e_pos)) and np.all(np.isfinite(e_ori))):
+        return "the contour error is not finite"
+    k = int(np.argmax(e_pos))
+    if e_pos[k] > guard.max_position_error_mm:
+        return (
+            f"position contour error {e_pos[k]:.4g} mm at sample {k + 1} exceeds the guard "
+            f"{guard.max_position_error_mm:g} mm"
+        )
+    k = int(np.argmax(e_ori))
+    if e_ori[k] > guard.max_orientation_error_rad:
+        return (
+            f"orientation contour error {e_ori[k]:.4g} rad at sample {k + 1} exceeds the guard "
+            f"{guard.max_orientation_error_rad:g} rad"
+        )
+    return ""

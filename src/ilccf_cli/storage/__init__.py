@@ -1,0 +1,21 @@
+"""Storage: HDF5 run files."""
+
+from ilccf_cli.storage._hdf5 import (
+    DATASETS,
+    FORMAT,
+    METRICS,
+    RunWriter,
+    StoredExecution,
+    StoredRun,
+    read_run,
+)
+
+__all__ = [
+    "DATASETS",
+    "FORMAT",
+    "METRICS",
+    "RunWriter",
+    "StoredExecution",
+    "StoredRun",
+    "read_run",
+]

@@ -1,0 +1,181 @@
+"""HDF5 run files: one group per execution, written and flushed as each execution completes.
+
+Layout (also in the README)::
+
+    /                       attrs: format, version, created, seed, name, design, regulator,
+                                   status (running | complete | diverged | interrupted), message,
+                                   config_files (JSON {path: TOML/URDF text})
+    /path                   time (T+1,) s, P (T+1, 3) m, tangent (T+1, 3), q (T+1, m) rad;
+                            attrs: center_m, radius_m, normal, tool_axis, q6_rad, joint_names
+    /executions/<j>         j = 0 is the baseline; datasets below; attrs: index, kind, metrics,
+                            diverged, fallback_count
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli import __version__
+from ilccf_cli.errors import InputError
+
+FORMAT = "ilccf-run-1"
+
+#: name -> (unit, samples) of every per-execution dataset.
+DATASETS: dict[str, tuple[str, str]] = {
+    "time": ("s", "k = 0..T"),
+    "r": ("rad", "k = 0..T-1"),
+    "y": ("rad", "k = 0..T"),
+    "q": ("rad", "k = 0..T"),
+    "qdot": ("rad/s", "k = 0..T"),
+    "tau": ("N m", "k = 0..T-1"),
+    "eps": ("m^2, m, 1, 1, rad[, m]", "k = 1..T"),
+    "theta": ("1", "k = 1..T"),
+    "e_position": ("mm", "k = 1..T"),
+    "e_orientation": ("rad", "k = 1..T"),
+    "e_position_true": ("mm", "k = 1..T"),
+    "e_orientation_true": ("rad", "k = 1..T"),
+    "local_divergence": ("bool", "k = 1..T"),
+    "r_next": ("rad", "k = 0..T-1"),
+    "firing": ("1", "k = 1..T"),
+    "fallback": ("bool", "k = 1..T"),
+}
+METRICS = ("rms_position_mm", "max_position_mm", "rms_orientation_rad", "max_orientation_rad")
+
+
+class RunWriter:
+    """Create a run file and add executions to it; usable as a context manager.
+
+    The file is created when the writer is opened; each :meth:`add` writes one execution group and
+    flushes, so a run that stops early leaves every completed execution readable. :meth:`finish`
+    records the final status. If no execution was written when the writer closes because of an
+    error, the file is removed (no partial output).
+    """
+
+    def __init__(self, file: Path, attrs: dict[str, Any], path_group: dict[str, Any]) -> None:
+        self.file = file
+        file.parent.mkdir(parents=True, exist_ok=True)
+        self._h5 = h5py.File(file, "w")
+        for key, value in attrs.items():
+            self._h5.attrs[key] = value
+        self._h5.attrs["format"] = FORMAT
+        self._h5.attrs["version"] = __version__
+        self._h5.attrs["created"] = datetime.now(UTC).isoformat(timespec="seconds")
+        self._h5.attrs["status"] = "running"
+        group = self._h5.create_group("path")
+        for key, value in path_group.items():
+            if isinstance(value, np.ndarray) and value.ndim >= 1 and value.dtype != object:
+                group.create_dataset(key, data=value)
+            else:
+                group.attrs[key] = value
+        self._h5.create_group("executions")
+        self._h5.flush()
+        self.count = 0
+
+    def add(self, index: int, datasets: dict[str, NDArray[Any]], attrs: dict[str, Any]) -> None:
+        """Write execution ``index`` with its datasets and attributes, then flush."""
+        group = self._h5["executions"].create_group(str(index))
+        for name, data in datasets.items():
+            ds = group.create_dataset(name, data=data)
+            unit, samples = DATASETS[name]
+            ds.attrs["unit"] = unit
+            ds.attrs["samples"] = samples
+        for key, value in attrs.items():
+            group.attrs[key] = value
+        self._h5.flush()
+        self.count += 1
+
+    def set_root(self, key: str, value: Any) -> None:
+        """Set a root attribute (for values known only once the run has started)."""
+        self._h5.attrs[key] = value
+
+    def finish(self, status: str, message: str = "") -> None:
+        """Record the run's final status and close the file."""
+        self._h5.attrs["status"] = status
+        self._h5.attrs["message"] = message
+        self._h5.close()
+
+    def discard(self) -> None:
+        """Close and delete the file (nothing useful was written)."""
+        self._h5.close()
+        self.file.unlink(missing_ok=True)
+
+
+@dataclass(frozen=True)
+class StoredExecution:
+    """Metrics and attributes of one stored execution; signals are read on demand."""
+
+    index: int
+    attrs: dict[str, Any]
+    file: Path
+
+    def signal(self, name: str) -> NDArray[Any]:
+        """Read dataset ``name`` of this execution."""
+        with h5py.File(self.file, "r") as h5:
+            group = h5["executions"][str(self.index)]
+            if name not in group:
+                raise InputError(f"{self.file}: execution {self.index} has no dataset '{name}'")
+            return np.asarray(group[name][()])
+
+
+@dataclass(frozen=True)
+class StoredRun:
+    """A run file: root attributes and its executions in order."""
+
+    file: Path
+    attrs: dict[str, Any]
+    executions: list[StoredExecution]
+
+    @property
+    def name(self) -> str:
+        """The experiment name."""
+        return str(self.attrs.get("name", self.file.stem))
+
+    def config_files(self) -> dict[str, str]:
+        """Text of every config file the run was made from."""
+        return dict(json.loads(self.attrs["config_files"]))
+
+
+def read_run(file: Path) -> StoredRun:
+    """Open a run file and read its attributes; a file that is not a run is an InputError."""
+    if not file.is_file():
+        raise InputError(f"{file}: run file not found")
+    try:
+        with h5py.File(file, "r") as h5:
+            attrs = {k: _plain(v) for k, v in h5.attrs.items()}
+            if attrs.get("format") != FORMAT:
+                raise InputError(
+                    f"{file}: not an ilccf run (expected format '{FORMAT}', found "
+                    f"{attrs.get('format')!r})"
+                )
+            if "executions" not in h5:
+                raise InputError(f"{file}: run has no 'executions' group (truncated?)")
+            groups = h5["executions"]
+            indices = sorted(int(name) for name in groups)
+            executions = []
+            for i in indices:
+                g = groups[str(i)]
+                missing = [m for m in METRICS if m not in g.attrs]
+                if missing:
+                    raise InputError(f"{file}: execution {i} lacks metrics {missing} (truncated?)")
+                executions.append(
+                    StoredExecution(i, {k: _plain(v) for k, v in g.attrs.items()}, file)
+                )
+    except OSError as exc:
+        raise InputError(f"{file}: not a readable HDF5 file ({exc})") from None
+    return StoredRun(file, attrs, executions)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

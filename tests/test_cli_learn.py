@@ -1,0 +1,186 @@
+"""`ilccf learn` and `ilccf simulate` end to end: the paper's Cases 1 and 2, the findings, HDF5."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ilccf_cli.cli import app
+from ilccf_cli.storage import DATASETS, read_run
+
+from .conftest import CONFIGS
+
+runner = CliRunner()
+EXPERIMENTS = CONFIGS / "experiments"
+
+
+def learn(name: str, out: Path) -> tuple[int, str]:
+    result = runner.invoke(app, ["learn", str(EXPERIMENTS / f"{name}.toml"), "-o", str(out)])
+    return result.exit_code, result.output
+
+
+def ideal_copy(name: str, folder: Path) -> Path:
+    """The experiment with an ideal measurement (its [measurement] tables removed)."""
+    text = (EXPERIMENTS / f"{name}.toml").read_text()
+    text = text.split("\n[measurement]")[0].replace('"../', f'"{CONFIGS}/')
+    target = folder / f"{name}_ideal.toml"
+    target.write_text(text.replace(f'name = "{name}"', f'name = "{name}_ideal"'))
+    return target
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, str, Path]]:
+    folder = tmp_path_factory.mktemp("runs")
+    done = {}
+    for name in ("case1_fixed_rho025", "case2_fixed_rho080", "case1_paper_design"):
+        out = folder / f"{name}.h5"
+        code, output = learn(name, out)
+        done[name] = (code, output, out)
+    ideal = ideal_copy("case1_fixed_rho025", folder)
+    out = folder / "case1_ideal.h5"
+    result = runner.invoke(app, ["learn", str(ideal), "-o", str(out)])
+    done["case1_ideal"] = (result.exit_code, result.output, out)
+    return done
+
+
+def rms(file: Path) -> list[float]:
+    return [e.attrs["rms_position_mm"] for e in read_run(file).executions]
+
+
+def test_case1_best_error_is_at_most_a_tenth_of_its_baseline(runs) -> None:
+    code, output, file = runs["case1_fixed_rho025"]
+    assert code == 0, output
+    errors = rms(file)
+    assert len(errors) == 7
+    assert min(errors[1:]) <= errors[0] / 10
+    assert "contour errors per execution" in output and "best" in output
+
+
+def test_case1_stops_at_the_measurement_floor(runs) -> None:
+    # With the 17-bit encoder and the 50 Hz filter the measured error cannot fall much below the
+    # error the measurement alone puts on a perfect path.
+    run = read_run(runs["case1_fixed_rho025"][2])
+    floor = run.attrs["measurement_floor_mm"]
+    assert 0.001 < floor < 0.05
+    assert min(rms(runs["case1_fixed_rho025"][2])) > floor
+    assert min(rms(runs["case1_ideal"][2])) < floor / 2
+
+
+def test_case1_with_ideal_measurement_converges_by_about_rho_per_iteration(runs) -> None:
+    # SPEC R1 + R2: the error shrinks by the factor rho = 0.25 each iteration, as (25) predicts.
+    code, output, file = runs["case1_ideal"]
+    assert code == 0, output
+    errors = np.array(rms(file))
+    ratios = errors[1:] / errors[:-1]
+    assert np.all(ratios[1:] < 0.35), ratios
+    assert np.all(ratios[1:] > 0.2), ratios
+
+
+def test_case2_is_slow_at_least_three_times_case1_best(runs) -> None:
+    code, output, file = runs["case2_fixed_rho080"]
+    assert code == 0, output
+    case2 = rms(file)
+    assert case2[-1] >= 3 * min(rms(runs["case1_fixed_rho025"][2]))
+    assert case2[-1] < case2[0]  # still converging, slowly
+
+
+def test_paper_design_trips_the_guard_or_ends_worse(runs) -> None:
+    code, output, file = runs["case1_paper_design"]
+    errors = rms(file)
+    if code == 3:
+        assert "diverged" in output
+        assert read_run(file).attrs["status"] == "diverged"
+    else:
+        assert code == 0 and errors[-1] > errors[0]
+    assert len(errors) >= 1  # every completed execution stays readable
+
+
+def test_run_file_layout(runs) -> None:
+    file = runs["case1_fixed_rho025"][2]
+    with h5py.File(file, "r") as h5:
+        attrs = h5.attrs
+        assert attrs["status"] == "complete" and attrs["seed"] == 0 and attrs["version"]
+        texts = json.loads(attrs["config_files"])
+        assert any(name.endswith("case1_fixed_rho025.toml") for name in texts)
+        assert any(name.endswith("ra610.urdf") for name in texts)
+        assert sorted(h5["executions"], key=int) == [str(j) for j in range(7)]
+        group = h5["executions/3"]
+        T = 1792
+        shapes = {
+            "time": (T + 1,),
+            "r": (T, 6),
+            "y": (T + 1, 6),
+            "q": (T + 1, 6),
+            "qdot": (T + 1, 6),
+            "tau": (T, 6),
+            "eps": (T, 6),
+            "theta": (T, 6),
+            "e_position": (T,),
+            "e_orientation": (T,),
+            "r_next": (T, 6),
+        }
+        for name, shape in shapes.items():
+            assert group[name].shape == shape, name
+            assert group[name].attrs["unit"] == DATASETS[name][0]
+        np.testing.assert_allclose(
+            group.attrs["rms_position_mm"], np.sqrt(np.mean(group["e_position"][()] ** 2))
+        )
+        np.testing.assert_array_equal(group["r"][()], h5["executions/2/r_next"][()])
+        np.testing.assert_array_equal(group["theta"][()][:, :5], 0.25)
+        np.testing.assert_array_equal(group["theta"][()][:, 5], 1.0)  # Theta_t = 1 (R2)
+
+
+def test_same_config_gives_bit_identical_runs(runs, tmp_path: Path) -> None:
+    code, output = learn("case1_fixed_rho025", tmp_path / "again.h5")
+    assert code == 0, output
+    with h5py.File(runs["case1_fixed_rho025"][2]) as a, h5py.File(tmp_path / "again.h5") as b:
+        for j in ("0", "6"):
+            for name in a["executions"][j]:
+                np.testing.assert_array_equal(
+                    a["executions"][j][name][()], b["executions"][j][name][()]
+                )
+
+
+def test_simulate_runs_the_baseline_without_learning(tmp_path: Path) -> None:
+    out = tmp_path / "sim.h5"
+    result = runner.invoke(
+        app, ["simulate", str(EXPERIMENTS / "case1_fixed_rho025.toml"), "-o", str(out), "-n", "2"]
+    )
+    assert result.exit_code == 0, result.output
+    run = read_run(out)
+    assert run.attrs["mode"] == "simulate" and len(run.executions) == 2
+    e0, e1 = run.executions
+    assert e0.attrs["rms_position_mm"] == e1.attrs["rms_position_mm"]  # same r, same start
+    np.testing.assert_array_equal(e0.signal("r"), e1.signal("r"))
+
+
+def test_bad_config_leaves_no_output(tmp_path: Path) -> None:
+    configs = tmp_path / "configs"
+    shutil.copytree(CONFIGS, configs)
+    exp = configs / "experiments/case1_fixed_rho025.toml"
+    exp.write_text(exp.read_text().replace("rho = 0.25", "rho = 1.5"))
+    out = tmp_path / "bad.h5"
+    result = runner.invoke(app, ["learn", str(exp), "-o", str(out)])
+    assert result.exit_code == 2
+    assert "field 'regulator.rho'" in " ".join(result.output.split())
+    assert not out.exists()
+
+
+def test_output_option_with_several_experiments_is_refused(tmp_path: Path) -> None:
+    result = runner.invoke(
+        app,
+        [
+            "learn",
+            str(EXPERIMENTS / "case1_fixed_rho025.toml"),
+            str(EXPERIMENTS / "case2_fixed_rho080.toml"),
+            "-o",
+            str(tmp_path / "x.h5"),
+        ],
+    )
+    assert result.exit_code == 2 and "--output names one file but 2 experiments" in result.output

@@ -1,0 +1,124 @@
+"""Measurement stage: noise, quantization, filter, their reach, and the floor they set."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.signal import butter, freqz
+
+from ilccf_cli.config import load_experiment
+from ilccf_cli.config._models import MeasurementConfig, NoiseConfig
+from ilccf_cli.simulation import Scenario, build_scenario
+from ilccf_cli.simulation._analysis import (
+    local_divergence,
+    measurement_floor_mm,
+    quantization_floor_mm,
+)
+from ilccf_cli.simulation._measurement import LowPass, build_measurement, encoder_step
+
+from .conftest import CONFIGS
+
+STEP = 2 * np.pi / 2**17
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    return build_scenario(load_experiment(CONFIGS / "experiments/case1_fixed_rho025.toml"))
+
+
+def measure(config: MeasurementConfig, q: np.ndarray, seed: int = 0, ticks: int = 1) -> np.ndarray:
+    m = build_measurement(config, q.shape[1], 1e-3, ticks, seed)
+    m.reset(q[0], np.zeros(q.shape[1]), len(q) - 1)
+    return np.array([m.position(k, qk) for k, qk in enumerate(q)])
+
+
+def test_encoder_step_is_two_pi_over_counts_and_gear() -> None:
+    assert encoder_step(17, 1.0) == pytest.approx(4.7936899621e-05)
+    assert encoder_step(17, 100.0) == pytest.approx(4.7936899621e-07)
+
+
+def test_quantization_rounds_to_the_encoder_step() -> None:
+    q = np.linspace(-0.01, 0.01, 101)[:, None] * np.ones(6)
+    y = measure(MeasurementConfig(learning=["quantization"]), q)
+    np.testing.assert_allclose(y / STEP, np.round(y / STEP), atol=1e-9)
+    assert np.abs(y - q).max() <= STEP / 2 * (1 + 1e-12)
+
+
+def test_noise_is_the_papers_w_of_t_on_every_joint() -> None:
+    q = np.zeros((501, 6))
+    y = measure(MeasurementConfig(learning=["noise"]), q, seed=3)
+    t = np.arange(501) * 1e-3
+    sines = 1e-6 * (np.sin(2 * np.pi * 55 * t) + np.sin(2 * np.pi * 65 * t))
+    rand = (y - sines[:, None]) / 0.8e-6
+    assert rand.min() >= 0.0 and rand.max() < 1.0  # uniform on [0, 1)
+    assert abs(rand.mean() - 0.5) < 0.02
+    assert not np.allclose(rand[:, 0], rand[:, 1])  # independent per joint
+
+
+def test_noise_clock_runs_on_across_executions() -> None:
+    config = MeasurementConfig(learning=["noise"], noise=NoiseConfig(random_rad=0.0))
+    m = build_measurement(config, 1, 1e-3, 1, 0)
+    q = np.zeros(1)
+    m.reset(q, q, 100)
+    first = m.position(0, q)
+    m.reset(q, q, 100)
+    second = m.position(0, q)
+    t = 0.1  # the second execution starts 100 samples later on the run clock
+    expected = 1e-6 * (np.sin(2 * np.pi * 55 * t) + np.sin(2 * np.pi * 65 * t))
+    assert first[0] == 0.0 and second[0] == pytest.approx(expected)
+
+
+def test_low_pass_has_unit_dc_gain_and_the_butterworth_response() -> None:
+    f = LowPass(50.0, 2, 1000.0, 1)
+    f.reset(np.array([1.0]))
+    assert f(np.array([1.0]))[0] == pytest.approx(1.0)  # steady state at the first reading
+    f.reset(np.zeros(1))
+    n = np.arange(4000)
+    x = np.sin(2 * np.pi * 55 * n / 1000.0)
+    y = np.array([f(np.array([xk]))[0] for xk in x])
+    b, a = butter(2, 50.0, fs=1000.0)
+    _, h = freqz(b, a, worN=[55.0], fs=1000.0)
+    assert np.abs(y[2000:]).max() == pytest.approx(abs(h[0]), rel=1e-3)  # |H(55 Hz)| = 0.64
+
+
+def test_stages_reach_only_the_signals_they_are_configured_for() -> None:
+    config = MeasurementConfig(learning=["quantization"], servo=[])
+    m = build_measurement(config, 6, 1e-3, 1, 0)
+    q = np.full(6, 0.123456789)
+    m.reset(q, np.zeros(6), 10)
+    qs, vs = m.servo(0, q, np.ones(6))
+    np.testing.assert_array_equal(qs, q)
+    np.testing.assert_array_equal(vs, 1.0)
+    assert not np.array_equal(m.position(0, q), q)
+
+
+def test_velocity_by_difference_of_the_servo_reading() -> None:
+    config = MeasurementConfig(servo=["quantization"], velocity="difference")
+    m = build_measurement(config, 1, 1e-3, 2, 0)
+    m.reset(np.zeros(1), np.zeros(1), 10)
+    m.servo(0, np.zeros(1), np.zeros(1))
+    _, v = m.servo(1, np.array([3.2 * STEP]), np.zeros(1))
+    assert v[0] == pytest.approx(3 * STEP / 5e-4)  # three counts in one 0.5 ms tick
+
+
+def test_measurement_floor_matches_the_closed_form_for_quantization(scenario: Scenario) -> None:
+    numeric = measurement_floor_mm(MeasurementConfig(learning=["quantization"]), scenario, 0)
+    closed = quantization_floor_mm(17, 1.0, scenario)
+    assert numeric == pytest.approx(closed, rel=0.1)
+    assert 0.01 < closed < 0.05  # tens of micrometres at the tool for a 17-bit encoder
+    assert measurement_floor_mm(MeasurementConfig(), scenario, 0) == 0.0
+
+
+def test_filter_lowers_the_floor(scenario: Scenario) -> None:
+    quantized = measurement_floor_mm(MeasurementConfig(learning=["quantization"]), scenario, 0)
+    filtered = measurement_floor_mm(
+        MeasurementConfig(learning=["quantization", "filter"]), scenario, 0
+    )
+    assert filtered < 0.6 * quantized
+
+
+def test_local_divergence_counts_samples_twice_their_best_above_the_floor() -> None:
+    best = np.array([1.0, 1.0, 0.001, 1.0])
+    e = np.array([2.5, 1.5, 0.004, 0.5])
+    np.testing.assert_array_equal(local_divergence(e, best, 2.0, 0.01), [True, False, False, False])
+    np.testing.assert_array_equal(local_divergence(e, None, 2.0, 0.01), [False] * 4)

@@ -1,0 +1,110 @@
+"""The simulated plant against the closed-loop models, and the run loop's start modes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ilccf_cli.config import load_experiment
+from ilccf_cli.config._models import GuardConfig
+from ilccf_cli.fuzzy import FixedRegulator
+from ilccf_cli.learning import DiscreteLoop, sampled_data_loop, zoh_loop
+from ilccf_cli.simulation import Scenario, build_scenario
+from ilccf_cli.simulation._measurement import IdealMeasurement
+from ilccf_cli.simulation._plant import Plant
+from ilccf_cli.simulation._run import Execution, RunSettings, make_design, run
+
+from .conftest import CONFIGS
+
+
+@pytest.fixture(scope="module")
+def scenario() -> Scenario:
+    return build_scenario(load_experiment(CONFIGS / "experiments/case1_fixed_rho025.toml"))
+
+
+def linear_response(loop: DiscreteLoop, r: np.ndarray, q0: np.ndarray) -> np.ndarray:
+    x = np.concatenate([q0, np.zeros_like(q0)])
+    y = [loop.C @ x]
+    for rk in r:
+        x = loop.A @ x + loop.B @ rk
+        y.append(loop.C @ x)
+    return np.array(y)
+
+
+def plant_response(scenario: Scenario, servo_ticks: int, substeps: int) -> np.ndarray:
+    plant = Plant(
+        scenario.true_robot,
+        scenario.nominal_robot,
+        scenario.kp,
+        scenario.kd,
+        scenario.ts,
+        servo_ticks,
+        substeps,
+    )
+    T = scenario.path.samples
+    return plant.run(scenario.path.q[:T], scenario.path.q[0], np.zeros(6), IdealMeasurement()).y
+
+
+def test_plant_follows_the_sampled_data_model_of_a_servo_at_the_learning_rate(
+    scenario: Scenario,
+) -> None:
+    y = plant_response(scenario, servo_ticks=1, substeps=1)
+    T = scenario.path.samples
+    sd = linear_response(
+        sampled_data_loop(scenario.kp, scenario.kd, scenario.ts),
+        scenario.path.q[:T],
+        scenario.path.q[0],
+    )
+    zoh = linear_response(
+        zoh_loop(scenario.kp, scenario.kd, scenario.ts), scenario.path.q[:T], scenario.path.q[0]
+    )
+    tracking = np.abs(y - scenario.path.q).max()
+    # With an exact nominal model the loop is linear up to the change of M(q) over one hold.
+    assert np.abs(y - sd).max() < 2e-3 * tracking
+    # The paper's design model (continuous loop + ZOH) is off by more: SPEC reports 4e-4 rad.
+    assert np.abs(y - zoh).max() > 10 * np.abs(y - sd).max()
+    assert 1e-4 < np.abs(y - zoh).max() < 1e-3
+
+
+def test_faster_servo_approaches_the_continuous_loop(scenario: Scenario) -> None:
+    T = scenario.path.samples
+    zoh = linear_response(
+        zoh_loop(scenario.kp, scenario.kd, scenario.ts), scenario.path.q[:T], scenario.path.q[0]
+    )
+    at_1k = np.abs(plant_response(scenario, 1, 1) - zoh).max()
+    at_10k = np.abs(plant_response(scenario, 10, 1) - zoh).max()
+    assert at_10k < at_1k / 8  # first order in the servo period
+
+
+def test_rk4_substeps_do_not_change_the_response(scenario: Scenario) -> None:
+    # Within a tick the torque is held and the free dynamics are slow: one RK4 step suffices.
+    diff = np.abs(plant_response(scenario, 1, 1) - plant_response(scenario, 1, 4)).max()
+    assert diff < 1e-10
+
+
+def _run(scenario: Scenario, start: str, executions: int = 3) -> list[Execution]:
+    loaded = load_experiment(CONFIGS / "experiments/case1_fixed_rho025.toml")
+    design = make_design(loaded.config.learning, scenario)
+    settings = RunSettings(executions, True, start, 1, GuardConfig())
+    stored: list[Execution] = []
+    run(scenario, settings, design, FixedRegulator(0.25), stored.append)
+    return stored
+
+
+def test_rest_start_begins_every_execution_at_rest_on_the_path_start(scenario: Scenario) -> None:
+    runs = _run(scenario, "rest")
+    for e in runs:
+        np.testing.assert_array_equal(e.response.q[0], scenario.path.q[0])
+        np.testing.assert_array_equal(e.response.qdot[0], 0.0)
+    for before, after in zip(runs, runs[1:], strict=False):
+        np.testing.assert_array_equal(after.r, before.r_next)
+
+
+def test_continuous_start_carries_the_end_state_into_the_next_execution(
+    scenario: Scenario,
+) -> None:
+    runs = _run(scenario, "continuous")
+    for before, after in zip(runs, runs[1:], strict=False):
+        np.testing.assert_array_equal(after.response.q[0], before.response.q[-1])
+        np.testing.assert_array_equal(after.response.qdot[0], before.response.qdot[-1])
+    assert np.abs(runs[1].response.qdot[0]).max() > 1e-6  # the ringing of F3 is carried along
