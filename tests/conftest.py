@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from ilccf_cli.path import DesiredPath, build_path, circle_from, contour_task, scurve
 from ilccf_cli.robot import Robot, load_model
@@ -13,6 +14,13 @@ from ilccf_cli.robot import Robot, load_model
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 SEED_Q = np.array([-0.011, -1.415, 0.632, 0.0, -0.787, 0.0])
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_blas_thread():
+    """Tiny matrix products only: BLAS threads would spin against each other (see cli/_app.py)."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 @pytest.fixture(scope="session")
@@ -26,3 +34,30 @@ def paper_path(robot: Robot) -> DesiredPath:
     task = contour_task(circle, np.array([0.0, 0.0, -1.0]), 0.0, robot.m)
     feedrate = scurve(circle.circumference, 0.1, 0.3, 1.485, 1e-3)
     return build_path(robot, task, feedrate, SEED_Q)
+
+
+@pytest.fixture(scope="session")
+def standard_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Every standard scenario of configs/experiments, learnt once in one `ilccf learn` call.
+
+    Also a copy of Case 1 with an ideal measurement (`case1_ideal`). Returns name -> run file; the
+    exit code and output of the call are under the keys "_code" and "_output" of `.meta`.
+    """
+    from typer.testing import CliRunner
+
+    from ilccf_cli.cli import app
+
+    folder = tmp_path_factory.mktemp("standard_runs")
+    text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
+    ideal = text.split("\n[measurement]")[0].replace('"../', f'"{CONFIGS}/')
+    ideal = ideal.replace('name = "case1_fixed_rho025"', 'name = "case1_ideal"')
+    (folder / "case1_ideal.toml").write_text(ideal)
+    experiments = sorted((CONFIGS / "experiments").glob("*.toml")) + [folder / "case1_ideal.toml"]
+    runner = CliRunner()
+    result = runner.invoke(app, ["learn", *map(str, experiments), "-d", str(folder / "runs")])
+    runs = {path.stem: path for path in sorted((folder / "runs").glob("*.h5"))}
+    STANDARD_META.update(code=result.exit_code, output=result.output)
+    return runs
+
+
+STANDARD_META: dict[str, object] = {}

@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from ilccf_cli.cli import app
 from ilccf_cli.storage import DATASETS, read_run
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, STANDARD_META
 
 runner = CliRunner()
 EXPERIMENTS = CONFIGS / "experiments"
@@ -25,28 +25,23 @@ def learn(name: str, out: Path) -> tuple[int, str]:
     return result.exit_code, result.output
 
 
-def ideal_copy(name: str, folder: Path) -> Path:
-    """The experiment with an ideal measurement (its [measurement] tables removed)."""
-    text = (EXPERIMENTS / f"{name}.toml").read_text()
-    text = text.split("\n[measurement]")[0].replace('"../', f'"{CONFIGS}/')
-    target = folder / f"{name}_ideal.toml"
-    target.write_text(text.replace(f'name = "{name}"', f'name = "{name}_ideal"'))
-    return target
-
-
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, str, Path]]:
-    folder = tmp_path_factory.mktemp("runs")
-    done = {}
-    for name in ("case1_fixed_rho025", "case2_fixed_rho080", "case1_paper_design"):
-        out = folder / f"{name}.h5"
-        code, output = learn(name, out)
-        done[name] = (code, output, out)
-    ideal = ideal_copy("case1_fixed_rho025", folder)
-    out = folder / "case1_ideal.h5"
-    result = runner.invoke(app, ["learn", str(ideal), "-o", str(out)])
-    done["case1_ideal"] = (result.exit_code, result.output, out)
-    return done
+def runs(standard_runs: dict[str, Path]) -> dict[str, tuple[int, str, Path]]:
+    """name -> (exit code of its run, output of the whole call, run file)."""
+    code, output = STANDARD_META["code"], str(STANDARD_META["output"])
+    status = {name: read_run(file).attrs["status"] for name, file in standard_runs.items()}
+    return {
+        name: (3 if status[name] == "diverged" else 0, output, file)
+        for name, file in standard_runs.items()
+    } | {"_call": (code, output, Path())}
+
+
+def test_learn_runs_every_standard_scenario_in_one_call(runs) -> None:
+    names = {path.stem for path in EXPERIMENTS.glob("*.toml")}
+    assert names <= set(runs)
+    code, output, _ = runs["_call"]
+    # The paper's design diverges (F1, F2): the call as a whole exits 3, every run file is kept.
+    assert code == 3 and "case1_paper_design: diverged" in " ".join(output.split())
 
 
 def rms(file: Path) -> list[float]:
@@ -75,7 +70,7 @@ def test_case1_stops_at_the_measurement_floor(runs) -> None:
 def test_case1_with_ideal_measurement_converges_by_about_rho_per_iteration(runs) -> None:
     # SPEC R1 + R2: the error shrinks by the factor rho = 0.25 each iteration, as (25) predicts.
     code, output, file = runs["case1_ideal"]
-    assert code == 0, output
+    assert code == 0
     errors = np.array(rms(file))
     ratios = errors[1:] / errors[:-1]
     assert np.all(ratios[1:] < 0.35), ratios

@@ -122,3 +122,14 @@ def test_local_divergence_counts_samples_twice_their_best_above_the_floor() -> N
     e = np.array([2.5, 1.5, 0.004, 0.5])
     np.testing.assert_array_equal(local_divergence(e, best, 2.0, 0.01), [True, False, False, False])
     np.testing.assert_array_equal(local_divergence(e, None, 2.0, 0.01), [False] * 4)
+
+
+@pytest.mark.parametrize("rho", [1 / 6, 0.25, 0.3])
+def test_f4_learning_through_the_50hz_filter_amplifies_content_above_its_cutoff(rho) -> None:
+    # Per iteration a frequency of the measured error is multiplied by 1 - (1 - rho) F(e^{jw})
+    # when the learning sees the error through the filter F that its design model leaves out.
+    b, a = butter(2, 50.0, fs=1000.0)
+    _, h = freqz(b, a, worN=[10.0, 45.0, 70.0, 100.0], fs=1000.0)
+    factor = np.abs(1.0 - (1.0 - rho) * h)
+    assert factor[0] < 0.5  # slow content is learnt
+    assert factor[1] > 1.0 and factor[2] > 1.15 and factor[3] > 1.1  # fast content grows

@@ -9,6 +9,7 @@ from typing import Annotated, ParamSpec, TypeVar
 import typer
 from rich.console import Console
 from rich.text import Text
+from threadpoolctl import threadpool_limits
 
 from ilccf_cli.errors import IlccfError
 
@@ -42,7 +43,7 @@ def report_error(message: str, code: int) -> typer.Exit:
 
 
 def handle_errors(func: Callable[P, R]) -> Callable[P, R]:
-    """Turn an IlccfError raised by a command into one line and its exit code.
+    """Run a command with one BLAS thread and turn an IlccfError into one line and its exit code.
 
     With ``ilccf --debug`` the exception propagates with its traceback.
     """
@@ -50,7 +51,10 @@ def handle_errors(func: Callable[P, R]) -> Callable[P, R]:
     @functools.wraps(func)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
-            return func(*args, **kwargs)
+            # The numerics are thousands of tiny matrix products: BLAS threads only spin, and
+            # with another busy process on the machine they slowed a run thirty-fold (measured).
+            with threadpool_limits(limits=1, user_api="blas"):
+                return func(*args, **kwargs)
         except IlccfError as exc:
             if _state["debug"]:
                 raise

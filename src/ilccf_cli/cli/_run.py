@@ -27,7 +27,10 @@ ExperimentsArg = Annotated[
 ]
 OutputOpt = Annotated[
     Path | None,
-    typer.Option("--output", "-o", help="Run file (one experiment only). Default: runs/<name>.h5."),
+    typer.Option("--output", "-o", help="Run file (one experiment only). Default: DIR/<name>.h5."),
+]
+OutputDirOpt = Annotated[
+    Path, typer.Option("--output-dir", "-d", help="Folder of the run files <name>.h5.")
 ]
 
 
@@ -209,7 +212,7 @@ def _run_one(loaded: LoadedExperiment, output: Path, learn: bool, executions: in
     return 0
 
 
-def _outputs(loaded: list[LoadedExperiment], output: Path | None) -> list[Path]:
+def _outputs(loaded: list[LoadedExperiment], output: Path | None, folder: Path) -> list[Path]:
     if output is not None and len(loaded) > 1:
         raise InputError(f"--output names one file but {len(loaded)} experiments were given")
     if output is not None:
@@ -217,12 +220,14 @@ def _outputs(loaded: list[LoadedExperiment], output: Path | None) -> list[Path]:
     names = [item.config.name for item in loaded]
     if len(set(names)) != len(names):
         raise InputError(f"two experiments share a name; give each its own: {names}")
-    return [Path("runs") / f"{name}.h5" for name in names]
+    return [folder / f"{name}.h5" for name in names]
 
 
-def _run_all(experiments: list[Path], output: Path | None, learn: bool, count: int | None) -> None:
+def _run_all(
+    experiments: list[Path], output: Path | None, folder: Path, learn: bool, count: int | None
+) -> None:
     loaded = [load_experiment(file) for file in experiments]  # every config checked first
-    outputs = _outputs(loaded, output)
+    outputs = _outputs(loaded, output, folder)
     code = 0
     for item, out in zip(loaded, outputs, strict=True):
         executions = count if count is not None else item.config.learning.iterations + 1
@@ -233,9 +238,11 @@ def _run_all(experiments: list[Path], output: Path | None, learn: bool, count: i
 
 @app.command()
 @handle_errors
-def learn(experiments: ExperimentsArg, output: OutputOpt = None) -> None:
+def learn(
+    experiments: ExperimentsArg, output: OutputOpt = None, output_dir: OutputDirOpt = Path("runs")
+) -> None:
     """Run online ILCC: a baseline execution and the configured learning iterations."""
-    _run_all(experiments, output, learn=True, count=None)
+    _run_all(experiments, output, output_dir, learn=True, count=None)
 
 
 @app.command()
@@ -243,9 +250,10 @@ def learn(experiments: ExperimentsArg, output: OutputOpt = None) -> None:
 def simulate(
     experiments: ExperimentsArg,
     output: OutputOpt = None,
+    output_dir: OutputDirOpt = Path("runs"),
     executions: Annotated[
         int, typer.Option("--executions", "-n", min=1, help="Executions to run, all with r = q_d.")
     ] = 1,
 ) -> None:
     """Run executions without learning (the baseline), as configured for the experiment."""
-    _run_all(experiments, output, learn=False, count=executions)
+    _run_all(experiments, output, output_dir, learn=False, count=executions)
