@@ -26,6 +26,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ilccf_cli.config._fuzzy import load_regulator
 from ilccf_cli.fuzzy import (
@@ -320,4 +321,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # One BLAS thread, as the tool runs (see cli/_app.py).
+    with threadpool_limits(limits=1, user_api="blas"):
+        raise SystemExit(main())

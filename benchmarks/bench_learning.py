@@ -13,6 +13,7 @@ import sys
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ilccf_cli.learning import StateSpaceLearner, TruncatedLearner, surrogate_loop, zoh_loop
 
@@ -61,4 +62,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    # One BLAS thread, as the tool runs (see cli/_app.py).
+    with threadpool_limits(limits=1, user_api="blas"):
+        main()

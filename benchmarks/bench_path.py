@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ilccf_cli.config import load_experiment
 from ilccf_cli.simulation import build_scenario
@@ -41,4 +42,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    # One BLAS thread, as the tool runs (see cli/_app.py).
+    with threadpool_limits(limits=1, user_api="blas"):
+        main()

@@ -9,6 +9,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from threadpoolctl import threadpool_limits
 from typer.testing import CliRunner
 
 from ilccf_cli.cli import app
@@ -44,4 +45,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    # One BLAS thread, as the tool runs (see cli/_app.py).
+    with threadpool_limits(limits=1, user_api="blas"):
+        main()

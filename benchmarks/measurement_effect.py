@@ -24,15 +24,15 @@ def summary(file: Path) -> str:
     ori = [e.attrs["rms_orientation_rad"] for e in run.executions]
     best = min(range(1, len(rms)), key=rms.__getitem__)
     local = sum(e.attrs["local_divergence_count"] for e in run.executions)
-    return (
-        f"{rms[0]:.4g} | {rms[best]:.4g} ({best}) | {rms[-1]:.4g} | {ori[best]:.3e} | {local}"
-    )
+    return f"{rms[0]:.4g} | {rms[best]:.4g} ({best}) | {rms[-1]:.4g} | {ori[best]:.3e} | {local}"
 
 
 def main() -> None:
     runner = CliRunner()
-    print("| case | measurement | RMS pos baseline mm | best (iteration) | last | RMS ori at best rad"
-          " | local divergence samples |")
+    print(
+        "| case | measurement | RMS pos baseline mm | best (iteration) | last | RMS ori at best rad"
+        " | local divergence samples |"
+    )
     print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder, threadpool_limits(1, "blas"):
         for case in CASES:

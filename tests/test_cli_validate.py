@@ -1,4 +1,4 @@
-"""`ilccf validate` and `ilccf schema` through typer's CliRunner: the summary and every bad input."""
+"""`ilccf validate` and `ilccf schema` through typer's CliRunner: summary and every bad input."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""ilccf: online iterative learning contouring control with fuzzy-regulated convergence parameters."""
+"""ilccf: online iterative learning contouring control with fuzzy-regulated convergence."""
 
 from importlib.metadata import PackageNotFoundError, version
 

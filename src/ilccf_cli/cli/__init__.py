@@ -5,7 +5,13 @@ from ilccf_cli.cli._app import app
 
 def _register() -> None:
     # Each command module registers itself on `app` when imported.
-    from ilccf_cli.cli import _fuzzy, _run, _validate  # noqa: F401
+    from ilccf_cli.cli import (  # noqa: F401
+        _fuzzy,  # noqa: F401
+        _report,
+        _run,
+        _timing,
+        _validate,
+    )
 
 
 _register()

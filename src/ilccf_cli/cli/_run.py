@@ -169,7 +169,10 @@ def _run_one(loaded: LoadedExperiment, output: Path, learn: bool, executions: in
                 progress.update(tasks[j], completed=k)
 
             def on_execution(e: Execution) -> None:
-                attrs = {"index": e.index, "kind": "baseline" if e.index == 0 else "learning"}
+                attrs: dict[str, Any] = {
+                    "index": e.index,
+                    "kind": "learning" if e.index else "baseline",
+                }
                 attrs.update(e.metrics)
                 attrs["diverged"] = e.diverged
                 if e.fallback is not None:

@@ -32,7 +32,7 @@ class LoadedExperiment:
     texts: dict[str, str]
 
     def line_of(self, file: Path, loc: tuple[str, ...]) -> str:
-        """``file:line`` of the key at ``loc`` in one of the loaded TOML files (or just ``file``)."""
+        """``file:line`` of the key at ``loc`` in a loaded TOML file (or just ``file``)."""
         line = locate(self.texts.get(str(file), ""), loc)
         return f"{file}:{line}" if line else str(file)
 

@@ -43,8 +43,8 @@ class Servo(Strict):
     rate_hz: float | None = Field(
         default=None,
         gt=0.0,
-        description="Servo rate in Hz, a whole multiple of the learning rate; default: the learning "
-        "rate (as on the paper's dSPACE).",
+        description="Servo rate in Hz, a whole multiple of the learning rate; default: the "
+        "learning rate (as on the paper's dSPACE).",
     )
 
 
@@ -54,7 +54,8 @@ class Uncertainty(Strict):
     rule: Literal["none", "uniform", "per-link"] = Field(
         default="none",
         description="none: nominal = true; uniform: every link's mass, first moment and inertia "
-        "scaled by 1 + delta; per-link: each link scaled by 1 + d_i, d_i uniform in [-delta, delta].",
+        "scaled by 1 + delta; per-link: each link scaled by 1 + d_i, d_i uniform in "
+        "[-delta, delta].",
     )
     delta: float = Field(default=0.05, ge=0.0, lt=1.0, description="Relative size, 0.05 = 5 %.")
     seed: int = Field(default=0, ge=0, description="Seed of the per-link draw.")
@@ -148,7 +149,7 @@ class PaperDesign(LearningBase):
 
 
 class RobustDesign(LearningBase):
-    """R1 + R2: surrogate loop without the sampling zero, tangential sixth component, N_e truncation."""
+    """R1 + R2: surrogate loop without sampling zero, tangential sixth component, N_e truncation."""
 
     design: Literal["robust"] = Field(description="Design name.")
     n_e: int = Field(default=30, ge=1, description="Gains kept per row, N_e.")

@@ -72,7 +72,7 @@ def locate(text: str, loc: tuple[int | str, ...]) -> int | None:
     return fallback
 
 
-def _describe(error: dict[str, Any]) -> str:
+def _describe(error: Any) -> str:
     kind = error["type"]
     if kind == "extra_forbidden":
         return "unknown key (misspelt?)"
@@ -103,7 +103,7 @@ def _data_path(data: Any, loc: tuple[Any, ...], missing: bool) -> tuple[Any, ...
 
 
 def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
-    """Validate ``data`` against ``model``; on failure raise one InputError line for the first error."""
+    """Validate ``data`` against ``model``; on failure raise one InputError line (first error)."""
     try:
         return model.model_validate(data)
     except ValidationError as exc:

@@ -91,17 +91,29 @@ class _OnlineBase:
     def _apply_right_inverse(
         self, Jk: NDArray[np.float64], rhs: NDArray[np.float64]
     ) -> NDArray[np.float64]:
-        """Return ``H⁺ rhs`` (m, ...) with ``H = J C B``, ``H⁺ = Hᵀ (H Hᵀ)⁻¹ = Q R⁻ᵀ``."""
+        """Return ``H⁺ rhs`` (m, ...) with ``H = J C B``, ``H⁺ = Hᵀ (H Hᵀ)⁻¹ = Q R⁻ᵀ``.
+
+        A square H (p = m, the robust design) is solved directly by LU with partial pivoting
+        (one LAPACK call, as accurate as the QR route for these condition numbers, ~1e3).
+        """
         p = self._p
-        qr, tau, _, info = lapack.dgeqrf((Jk @ self._CB).T)  # Hᵀ = Q R
-        if info == 0:
-            d = np.abs(qr.diagonal())
-            if d.min() > self._rcond * d.max():
-                y, _ = lapack.dtrtrs(qr[:p], rhs, lower=0, trans=1)  # Rᵀ y = rhs
-                Q, _, _ = lapack.dorgqr(qr, tau)
-                return Q @ y
+        H = Jk @ self._CB
+        if p == H.shape[1]:
+            lu, _, x, info = lapack.dgesv(H, rhs)
+            if info == 0:
+                d = np.abs(lu.diagonal())
+                if d.min() > self._rcond * d.max():
+                    return x
+        else:
+            qr, tau, _, info = lapack.dgeqrf(H.T)  # Hᵀ = Q R
+            if info == 0:
+                d = np.abs(qr.diagonal())
+                if d.min() > self._rcond * d.max():
+                    y, _ = lapack.dtrtrs(qr[:p], rhs, lower=0, trans=1)  # Rᵀ y = rhs
+                    Q, _, _ = lapack.dorgqr(qr, tau)
+                    return Q @ y
         raise InputError(
-            f"sample {self._k + 1}: H = J C B loses row rank (pivot ratio of its QR below "
+            f"sample {self._k + 1}: H = J C B loses row rank (pivot ratio of its QR or LU below "
             f"rcond {self._rcond:g}); J(k) must have full row rank {p}"
         )
 

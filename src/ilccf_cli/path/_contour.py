@@ -87,10 +87,13 @@ class ContourTask:
         ----------
         kin : Kinematics
             Tool pose and Jacobians at q.
-        q : (m,) joint positions, rad.
-        Pd, tangent : (3,), optional
-            Desired point (m) and unit tangent of the path at this sample; when both are given
-            the tangential component eps_t is appended (p = 6), else p = 5.
+        q : ndarray, shape (m,)
+            Joint positions, rad.
+        Pd : ndarray, shape (3,), optional
+            Desired tool position at this sample, m.
+        tangent : ndarray, shape (3,), optional
+            Unit path tangent at this sample. With both ``Pd`` and ``tangent`` the tangential
+            component eps_t is appended (p = 6), else p = 5.
         """
         c = self.circle
         P = kin.P
@@ -108,17 +111,14 @@ class ContourTask:
             [0.0, 0.0, 0.0, *w2],
         ]
         values = [d @ d - c.radius**2, c.normal @ d, self.u1 @ O, self.u2 @ O]
-        tangential = Pd is not None and tangent is not None
-        if tangential:
-            rows.append([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # eps_q6 row, set below
-            rows.append([*tangent, 0.0, 0.0, 0.0])
-        else:
-            rows.append([0.0] * 6)
+        rows.append([0.0] * 6)  # eps_q6 row, set below
+        if Pd is not None and tangent is not None:
+            rows.append([*tangent.tolist(), 0.0, 0.0, 0.0])
         J = np.array(rows) @ kin.J
         J[4] = 0.0
         J[4, self.q6_index] = 1.0
         values.append(q[self.q6_index] - self.q6)
-        if tangential:
+        if Pd is not None and tangent is not None:
             values.append(tangent @ (P - Pd))
         eps = np.array(values)
         return eps, J

@@ -1,4 +1,4 @@
-"""The desired path of one execution: feedrate, points, tangents and joint angles at every sample."""
+"""The desired path of an execution: feedrate, points, tangents and joint angles per sample."""
 
 from __future__ import annotations
 

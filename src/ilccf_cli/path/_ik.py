@@ -1,4 +1,4 @@
-"""Inverse kinematics of the desired path: position, tool axis and q6 (six equations, six joints)."""
+"""Inverse kinematics of the desired path: position, tool axis and q6 (six equations)."""
 
 from __future__ import annotations
 
@@ -22,13 +22,16 @@ class IKFailure(ValueError):
 
 def _residual_and_jacobian(
     robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """IK residual F (6,) = [P(q) - P; eps_o1; eps_o2; eps_q6], its Jacobian G (6, m), tool axis."""
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """IK residual, its Jacobian, the tool axis and the constraint Jacobian at q.
+
+    F (6,) = [P(q) - P; eps_o1; eps_o2; eps_q6], G (6, m) = dF/dq, O (3,), J (5, m) = d eps / dq.
+    """
     kin = robot.kinematics(q)
     eps, J = task.error(kin, q)
     F = np.concatenate([kin.P - P, eps[2:]])
     G = np.vstack([kin.Jv, J[2:]])
-    return F, G, kin.R[:, 2]
+    return F, G, kin.R[:, 2], J
 
 
 def solve_pose(
@@ -38,18 +41,19 @@ def solve_pose(
     seed: FloatArray,
     tol: float = 1e-12,
     max_iter: int = 50,
-) -> tuple[FloatArray, float]:
+) -> tuple[FloatArray, float, FloatArray]:
     """Newton's method for q with tool position P (m), tool axis O_d and q6 = q6_d.
 
-    Returns the solution (m,) and its residual norm (m and rad mixed, as the equations are).
+    Returns the solution (m,), its residual norm (m and rad mixed, as the equations are) and the
+    5-component constraint Jacobian (5, m) there.
     Raises IKFailure if Newton does not converge or lands on the opposite tool axis.
     """
     q = np.array(seed, dtype=float)
     for _ in range(max_iter):
-        F, G, O = _residual_and_jacobian(robot, task, q, P)
+        F, G, O, J = _residual_and_jacobian(robot, task, q, P)
         residual = float(np.linalg.norm(F))
         if residual < tol and O @ task.tool_axis > 0.0:
-            return q, residual
+            return q, residual, J
         try:
             step = np.linalg.solve(G, -F)
         except np.linalg.LinAlgError:
@@ -58,10 +62,10 @@ def solve_pose(
         if largest > 0.2:  # keep Newton inside the region where the linearisation holds
             step *= 0.2 / largest
         q = q + step
-    F, _, O = _residual_and_jacobian(robot, task, q, P)
+    F, _, O, J = _residual_and_jacobian(robot, task, q, P)
     residual = float(np.linalg.norm(F))
     if residual < 1e-10 and O @ task.tool_axis > 0.0:
-        return q, residual
+        return q, residual, J
     raise IKFailure(f"no convergence (residual {residual:.2e})", q)
 
 
@@ -79,11 +83,17 @@ def path_ik(
 
     Parameters
     ----------
-    robot, task : the robot and the contour constraints.
-    P : (N, 3) desired tool positions, m.
-    seed : (m,) initial guess for the first sample, rad.
-    max_step : largest joint change allowed between consecutive samples, rad (a larger one means
-        the solver jumped to another branch).
+    robot : Robot
+        The arm.
+    task : ContourTask
+        The contour constraints (tool axis, q6).
+    P : ndarray, shape (N, 3)
+        Desired tool positions, m.
+    seed : ndarray, shape (m,)
+        Initial guess for the first sample, rad.
+    max_step : float
+        Largest joint change allowed between consecutive samples, rad (a larger one means the
+        solver jumped to another branch).
 
     Returns
     -------
@@ -101,16 +111,21 @@ def path_ik(
     N = len(P)
     q = np.empty((N, robot.m))
     residual = np.empty(N)
+    J = np.empty((N, 5, robot.m))
     names = task.components(tangential=False)
     guess = np.asarray(seed, dtype=float)
     for k in range(N):
         try:
-            q[k], residual[k] = solve_pose(robot, task, P[k], guess)
+            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess)
         except IKFailure as exc:
             # Say why when the constraints themselves are dependent where Newton got stuck.
             where = f"path sample {k} ({_pose(task, P[k])})"
-            _, J = task.error(robot.kinematics(exc.q), exc.q)
-            jacobian_rank(J[None], names, label=lambda _: where)
+            _, J_stuck = task.error(robot.kinematics(exc.q), exc.q)
+
+            def label(_: int, where: str = where) -> str:
+                return where
+
+            jacobian_rank(J_stuck[None], names, label=label)
             raise InputError(
                 f"path sample {k} is out of reach or singular ({exc}): {_pose(task, P[k])}"
             ) from None
@@ -127,7 +142,7 @@ def path_ik(
                 f"path sample {k}: inverse kinematics jumps by {jump:.3f} rad (a singularity or "
                 f"branch change): {_pose(task, P[k])}"
             )
-        guess = q[k]
-    J = np.array([task.error(robot.kinematics(qk), qk)[1] for qk in q])
+        # Extrapolate the last two solutions: Newton then needs one or two steps.
+        guess = 2.0 * q[k] - q[k - 1] if k else q[k]
     sigma_min = jacobian_rank(J, names, label=lambda k: f"path sample {k} ({_pose(task, P[k])})")
     return q, residual, sigma_min

@@ -1,4 +1,4 @@
-"""Simulation: the true robot under a digital computed-torque servo, executions and learning runs."""
+"""Simulation: the true robot under a digital computed-torque servo, executions and runs."""
 
 from ilccf_cli.simulation._scenario import Scenario, build_scenario, check_dynamics
 

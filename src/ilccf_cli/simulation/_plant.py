@@ -82,10 +82,16 @@ class Plant:
 
         Parameters
         ----------
-        r : (T, m) commands, rad.
-        q0, v0 : (m,) initial joint positions and velocities.
-        measurement : the measurement stage (reset by the caller for this execution).
-        on_sample : called with k every 64 samples (progress display).
+        r : ndarray, shape (T, m)
+            Commands, rad.
+        q0 : ndarray, shape (m,)
+            Initial joint positions, rad.
+        v0 : ndarray, shape (m,)
+            Initial joint velocities, rad/s.
+        measurement : Measurement
+            The measurement stage (reset by the caller for this execution).
+        on_sample : callable, optional
+            Called with k every 64 samples (progress display).
 
         Raises
         ------
@@ -130,15 +136,17 @@ class Plant:
                 on_sample(k + 1)
         # Checked once per execution: a state past a limit or not finite only makes the rest of
         # the execution meaningless, and the first offending sample is reported either way.
+        # Report whichever happened first: a joint past its limit or a state that is not finite.
         bad = ~(np.isfinite(Q).all(axis=1) & np.isfinite(V).all(axis=1))
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise DivergenceError(f"the joint state is not finite at sample {k}")
         outside = (Q < lower) | (Q > upper)
-        if outside.any():
-            k, j = (int(i) for i in np.argwhere(outside)[0])
+        k_bad = int(np.argmax(bad)) if bad.any() else T + 1
+        k_out = int(np.argmax(outside.any(axis=1))) if outside.any() else T + 1
+        if k_out <= T and k_out <= k_bad:
+            j = int(np.argmax(outside[k_out]))
             raise DivergenceError(
-                f"{self.true_robot.joint_names[j]} left its limits at sample {k}: "
-                f"{Q[k, j]:.4f} rad outside [{lower[j]:.4f}, {upper[j]:.4f}]"
+                f"{self.true_robot.joint_names[j]} left its limits at sample {k_out}: "
+                f"{Q[k_out, j]:.4f} rad outside [{lower[j]:.4f}, {upper[j]:.4f}]"
             )
+        if k_bad <= T:
+            raise DivergenceError(f"the joint state is not finite at sample {k_bad}")
         return PlantResponse(Q, V, Y, tau_log)

@@ -33,9 +33,9 @@ from ilccf_cli.learning import (
     surrogate_loop,
     zoh_loop,
 )
-from ilccf_cli.path import contour_errors, orientation_contour_error, position_contour_error
-from ilccf_cli.simulation._measurement import IdealMeasurement, Measurement
+from ilccf_cli.path import orientation_contour_error, position_contour_error
 from ilccf_cli.simulation._analysis import local_divergence
+from ilccf_cli.simulation._measurement import IdealMeasurement, Measurement
 from ilccf_cli.simulation._plant import Plant, PlantResponse
 from ilccf_cli.simulation._scenario import Scenario
 
@@ -129,12 +129,31 @@ def reported(scenario: Scenario, q: FloatArray) -> tuple[FloatArray, FloatArray]
     return e_position, orientation_contour_error(task.tool_axis, O)
 
 
-def _eps(scenario: Scenario, y: FloatArray, tangential: bool) -> tuple[FloatArray, FloatArray]:
-    """Contour error (T, p) and its Jacobian (T, p, m) at the measured y(1..T)."""
+def _measured_errors(
+    scenario: Scenario, y: FloatArray, tangential: bool
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """At the measured y(1..T): eps (T, p), J (T, p, m) and the reported errors (T,) mm, rad.
+
+    One kinematics evaluation per sample serves the learning (eps, J) and the report (P, O).
+    """
     path = scenario.path
-    if tangential:
-        return contour_errors(scenario.true_robot, path.task, y[1:], path.P[1:], path.tangent[1:])
-    return contour_errors(scenario.true_robot, path.task, y[1:])
+    robot, task = scenario.true_robot, path.task
+    T = len(y) - 1
+    p = 6 if tangential else 5
+    eps = np.empty((T, p))
+    J = np.empty((T, p, robot.m))
+    P = np.empty((T, 3))
+    O = np.empty((T, 3))
+    for k in range(T):
+        q = y[k + 1]
+        kin = robot.kinematics(q)
+        if tangential:
+            eps[k], J[k] = task.error(kin, q, path.P[k + 1], path.tangent[k + 1])
+        else:
+            eps[k], J[k] = task.error(kin, q)
+        P[k], O[k] = kin.P, kin.R[:, 2]
+    e_position = 1e3 * position_contour_error(task.circle, P)
+    return eps, J, e_position, orientation_contour_error(task.tool_axis, O)
 
 
 @dataclass(frozen=True)
@@ -164,12 +183,20 @@ def run(
 
     Parameters
     ----------
-    scenario : robots, gains and the desired path.
-    settings : number of executions, learning on/off, start mode, guard.
-    design, regulator : the learning design and the Theta regulator (needed when learning).
-    on_execution : called with each completed execution, in order (to store it at once).
-    measurement : the measurement stage (ideal if omitted).
-    on_sample : progress callback (execution index, sample).
+    scenario : Scenario
+        Robots, gains and the desired path.
+    settings : RunSettings
+        Number of executions, learning on/off, start mode, guard, local divergence.
+    design : Design or None
+        The learning design (needed when learning).
+    regulator : Regulator or None
+        The Theta regulator (needed when learning).
+    on_execution : callable
+        Called with each completed execution, in order (to store it at once).
+    measurement : Measurement, optional
+        The measurement stage (ideal if omitted).
+    on_sample : callable, optional
+        Progress callback (execution index, sample).
 
     Raises
     ------
@@ -190,7 +217,7 @@ def run(
         scenario.servo_ticks,
         settings.substeps,
     )
-    time = np.arange(T + 1) * scenario.ts
+    time = np.arange(T + 1, dtype=float) * scenario.ts
     r = path.q[:T].copy()
     q0, v0 = path.q[0].copy(), np.zeros(scenario.true_robot.m)
     tangential = design.tangential if design is not None else False
@@ -205,8 +232,7 @@ def run(
             response = plant.run(r, q0, v0, measurement, progress)
         except DivergenceError as exc:
             raise DivergenceError(f"execution {j}: {exc}") from None
-        eps, J = _eps(scenario, response.y, tangential)
-        e_pos, e_ori = reported(scenario, response.y[1:])
+        eps, J, e_pos, e_ori = _measured_errors(scenario, response.y, tangential)
         if np.array_equal(response.y, response.q):
             e_pos_true, e_ori_true = e_pos, e_ori
         else:

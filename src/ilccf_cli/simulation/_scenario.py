@@ -81,7 +81,8 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
     if abs(ticks - round(ticks)) > 1e-9 or round(ticks) < 1:
         raise InputError(
             f"{loaded.line_of(loaded.robot_file, ('servo', 'rate_hz'))}: field 'servo.rate_hz': "
-            f"expected a whole multiple of the learning rate {learning_rate:g} Hz, found {servo_rate:g}"
+            f"expected a whole multiple of the learning rate {learning_rate:g} Hz, "
+            f"found {servo_rate:g}"
         )
 
     c = path_cfg.circle

@@ -1,0 +1,217 @@
+"""``ilccf report``: the paper's results table and figures from HDF5 run files."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from ilccf_cli.cli._app import app, console, err_console, handle_errors
+from ilccf_cli.errors import InputError
+from ilccf_cli.report import (
+    ExecutionMetrics,
+    RunData,
+    RunSummary,
+    load_run,
+    report_document,
+    robot_from_run,
+    summarize,
+    tool_positions,
+    write_figures,
+)
+from ilccf_cli.report._figures import unique_labels
+
+RunsArg = Annotated[
+    list[Path], typer.Argument(help="Run file(s) written by learn or simulate.", show_default=False)
+]
+JsonOpt = Annotated[
+    bool, typer.Option("--json", help="Print one JSON document instead of the tables.")
+]
+PlotsOpt = Annotated[
+    Path | None,
+    typer.Option("--plots", help="Write the paper's figures as PNG files into this folder."),
+]
+
+_DASH = "–"
+_STATUS_STYLE = {"complete": "green", "diverged": "red"}
+
+
+def _num(value: float | None, fmt: str) -> str:
+    if value is None or not np.isfinite(value):
+        return _DASH
+    return format(value, fmt)
+
+
+def _count(value: int | None) -> str:
+    return _DASH if value is None else str(value)
+
+
+def _factor(value: float | None) -> str:
+    if value is None or not np.isfinite(value):
+        return _DASH
+    return f"{value:.3g}" if value < 1e3 else f"{value:.0f}"
+
+
+def _value(metrics: ExecutionMetrics | None, key: str, fmt: str) -> str:
+    return _DASH if metrics is None else _num(float(getattr(metrics, key)), fmt)
+
+
+def _iteration(metrics: ExecutionMetrics | None) -> str:
+    return _DASH if metrics is None else str(metrics.index)
+
+
+def _message(summary: RunSummary) -> str:
+    """The run's stop message without the ``name: status:`` prefix the run loop writes."""
+    text = summary.message
+    prefix = f"{summary.name}: {summary.status}: "
+    return (text[len(prefix) :] if text.startswith(prefix) else text) or "(no message)"
+
+
+def _new_table(title: str, columns: Sequence[str]) -> Table:
+    table = Table(title=title, title_justify="left")
+    for i, header in enumerate(columns):
+        table.add_column(header, justify="left" if i == 0 else "right", overflow="fold")
+    return table
+
+
+def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> list[Table]:
+    """The paper's results table, one row per run: position, orientation, and how each run went."""
+    position = _new_table(
+        "Position contour error (mm): baseline → best learning iteration",
+        ("run", "RMS base", "RMS best", "it.", "×", "max base", "max best"),
+    )
+    orientation = _new_table(
+        "Orientation contour error (rad): baseline → best learning iteration",
+        ("run", "RMS base", "RMS best", "it.", "×", "max base", "max best"),
+    )
+    runs = _new_table("Runs", ("run", "status", "executions", "local div. Σ / best", "fallbacks"))
+    for s, label in zip(summaries, labels, strict=True):
+        base, best, ori = s.baseline, s.best, s.best_orientation
+        position.add_row(
+            label,
+            _value(base, "rms_position_mm", ".5g"),
+            _value(best, "rms_position_mm", ".5g"),
+            _iteration(best),
+            _factor(s.position_reduction),
+            _value(base, "max_position_mm", ".5g"),
+            _value(best, "max_position_mm", ".5g"),
+        )
+        orientation.add_row(
+            label,
+            _value(base, "rms_orientation_rad", ".4e"),
+            _value(ori, "rms_orientation_rad", ".4e"),
+            _iteration(ori),
+            _factor(s.orientation_reduction),
+            _value(base, "max_orientation_rad", ".4e"),
+            _value(ori, "max_orientation_rad", ".4e"),
+        )
+        local = (
+            _DASH
+            if s.local_divergence_total is None
+            else f"{s.local_divergence_total} / {_count(s.local_divergence_at_best)}"
+        )
+        style = _STATUS_STYLE.get(s.status, "yellow")
+        runs.add_row(
+            label,
+            f"[{style}]{s.status}[/]",
+            str(len(s.executions)),
+            local,
+            _count(s.fallback_total),
+        )
+    return [position, orientation, runs]
+
+
+def _per_execution_table(
+    summaries: Sequence[RunSummary], labels: Sequence[str], quantity: str
+) -> Table:
+    key, unit, fmt = (
+        ("rms_position_mm", "mm", ".5g")
+        if quantity == "position"
+        else ("rms_orientation_rad", "rad", ".3e")
+    )
+    figure = 9 if quantity == "position" else 10
+    table = _new_table(
+        f"RMS {quantity} contour error per execution, {unit} (paper Figure {figure}; * best)",
+        ("execution", *labels),
+    )
+    last = max((e.index for s in summaries for e in s.executions), default=-1)
+    for j in range(last + 1):
+        row = ["baseline" if j == 0 else str(j)]
+        for s in summaries:
+            e = next((x for x in s.executions if x.index == j), None)
+            best = s.best if quantity == "position" else s.best_orientation
+            mark = "*" if best is not None and e is not None and best.index == j else " "
+            row.append(_DASH if e is None else f"{_num(getattr(e, key), fmt)}{mark}")
+        table.add_row(*row)
+    return table
+
+
+def _positions(runs: Sequence[RunData], summaries: Sequence[RunSummary]) -> dict[int, list]:
+    """Measured tool paths of the baseline and the best iteration of each run (Figure 5)."""
+    out: dict[int, list] = {}
+    for i, (run, summary) in enumerate(zip(runs, summaries, strict=True)):
+        chosen = [0] + ([summary.best.index] if summary.best is not None else [])
+        signals = [(e.index, e.y) for e in run.executions if e.index in chosen and e.y is not None]
+        if not signals:
+            continue
+        robot = robot_from_run(run)
+        if robot is None:
+            err_console.print(
+                f"note: {run.file}: no robot model stored in the run; Figure 5 skipped"
+            )
+            continue
+        out[i] = [
+            (
+                "baseline" if j == 0 else f"best: iteration {j}",
+                tool_positions(robot, y[1:]),
+            )
+            for j, y in signals
+        ]
+    return out
+
+
+_HELP = (
+    "Print the paper's results table for run files side by side and draw its figures.\n\n"
+    "Best iteration: the learning iteration (j >= 1) with the smallest RMS position contour "
+    "error; the orientation columns use the iteration with the smallest RMS orientation error, "
+    "as the paper does. × is the reduction factor baseline / best. Metrics are recomputed from "
+    "the stored error signals."
+)
+
+
+@app.command(help=_HELP)
+@handle_errors
+def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) -> None:
+    """Print the paper's results table for run files and draw its figures (see ``_HELP``)."""
+    loaded = [load_run(file) for file in runs]  # every file checked before any output
+    if plots is not None and plots.exists() and not plots.is_dir():
+        raise InputError(f"--plots {plots}: exists and is not a folder")
+    summaries = [summarize(run) for run in loaded]
+    labels = unique_labels(loaded)
+    if json_output:
+        typer.echo(json.dumps(report_document(summaries), indent=2))
+    else:
+        for table in _results_tables(summaries, labels):
+            console.print(table)
+        console.print(
+            "best: the learning iteration with the smallest RMS error of that quantity; "
+            "× = baseline RMS / best RMS; local div.: locally diverging samples over the "
+            "learning iterations / at the best; fallbacks: samples where no Sugeno rule fired "
+            "(rho_max used)"
+        )
+        for s, label in zip(summaries, labels, strict=True):
+            if s.status != "complete":
+                console.print(f"[yellow]{label}[/]: {s.status}: {_message(s)}")
+        console.print(_per_execution_table(summaries, labels, "position"))
+        console.print(_per_execution_table(summaries, labels, "orientation"))
+    if plots is not None:
+        written = write_figures(plots, loaded, summaries, _positions(loaded, summaries))
+        out = err_console if json_output else console
+        out.print(
+            f"wrote {len(written)} figure(s) to {plots}/: " + ", ".join(p.name for p in written)
+        )

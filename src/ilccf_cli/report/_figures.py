@@ -1,0 +1,628 @@
+"""The paper's figures (Section 4.6) as PNG files, drawn headless with matplotlib's Agg canvas.
+
+matplotlib is imported inside the functions that draw (never at import of the package), and no
+pyplot state is used: each figure is a ``matplotlib.figure.Figure`` saved through its own Agg
+canvas, so nothing depends on a display or on a global backend setting.
+
+=========================================  ====================================================
+file                                       content (paper figure)
+=========================================  ====================================================
+``fig05_path3d_<run>.png``                 desired circle and the measured tool path of the
+                                           baseline and the best iteration, errors magnified (5)
+``fig08_rho_<run>.png``                    Theta(k) over time across all executions (8)
+``fig09_rms_position.png``                 RMS position contour error against iteration (9)
+``fig10_rms_orientation.png``              RMS orientation contour error against iteration (10)
+``fig11_profiles_<run>.png``               contour errors over time at the baseline, the 1st,
+                                           2nd and best iterations (11-18, one file per run)
+``fig19_best_position.png``                position contour error at each run's best (19)
+``fig20_best_orientation.png``             orientation contour error at each run's best (20)
+``fig21_timing.png`` (``check-timing``)    per-sample computation time against the budget (21)
+=========================================  ====================================================
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.report._read import RunData
+from ilccf_cli.report._tables import RunSummary
+
+FloatArray = NDArray[np.float64]
+
+_DPI = 120
+#: Colours of the baseline, 1st, 2nd and best iteration curves.
+_PROFILE_COLOURS = ("0.45", "tab:orange", "tab:green", "tab:blue")
+_THETA_LABELS = {
+    "fuzzy-independent": ((0, r"$\rho_p$"), (2, r"$\rho_o$"), (4, r"$\rho_{q6}$")),
+}
+
+
+def _figure(width: float, height: float) -> Any:
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), dpi=_DPI, layout="constrained")
+
+
+def _save(fig: Any, out: Path) -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=_DPI)
+    return out
+
+
+def slug(name: str) -> str:
+    """A file-name-safe form of a run name (letters, digits, ``_ . -``)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "run"
+
+
+def _execution_label(index: int) -> str:
+    return "baseline" if index == 0 else f"iteration {index}"
+
+
+def _positive(values: FloatArray) -> FloatArray:
+    """Values for a log axis: non-positive and non-finite entries become NaN (not drawn)."""
+    v = np.asarray(values, dtype=float).copy()
+    v[~np.isfinite(v) | (v <= 0.0)] = np.nan
+    return v
+
+
+# --- Figure 5 ------------------------------------------------------------------------------------
+
+
+def nice_factor(x: float) -> float:
+    """The largest of 1, 2, 5 times a power of ten that does not exceed ``x`` (at least 1)."""
+    if not math.isfinite(x) or x <= 1.0:
+        return 1.0
+    power = 10.0 ** math.floor(math.log10(x))
+    return max(f * power for f in (1.0, 2.0, 5.0) if f * power <= x)
+
+
+def magnified(
+    P: FloatArray, center: FloatArray, radius: float, normal: FloatArray, factor: float
+) -> FloatArray:
+    """Points (N, 3) moved away from their nearest circle point by ``factor`` times the distance.
+
+    Parameters
+    ----------
+    P : ndarray, shape (N, 3)
+        Points, m.
+    center : ndarray, shape (3,)
+        Circle centre, m.
+    radius : float
+        Circle radius, m.
+    normal : ndarray, shape (3,)
+        Normal of the circle's plane.
+    factor : float
+        Magnification of the deviation from the circle (0 gives the nearest circle points).
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+    """
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    d = np.asarray(P, dtype=float) - center
+    in_plane = d - (d @ n)[:, None] * n
+    norm = np.linalg.norm(in_plane, axis=1, keepdims=True)
+    nearest = center + radius * in_plane / np.where(norm > 0.0, norm, 1.0)
+    return nearest + factor * (P - nearest)
+
+
+def path3d_figure(
+    out: Path,
+    name: str,
+    run: RunData,
+    curves: Sequence[tuple[str, FloatArray]],
+) -> Path:
+    """Figure 5: the circle in 3-D with measured tool paths, each deviation magnified.
+
+    Each measured path is drawn with its deviation from the circle magnified by its own factor
+    (1, 2 or 5 times a power of ten, shown in the legend) so that its largest deviation is
+    about a sixth of the radius: the baseline and a best iteration a thousand times smaller
+    are both visible.
+
+    Parameters
+    ----------
+    out : Path
+        PNG file to write.
+    name : str
+        Run name (title).
+    run : RunData
+        The run (desired path and circle).
+    curves : sequence of (str, ndarray)
+        (label, P) pairs, P shape (N, 3) measured tool positions, m.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    scale = 1e3  # m -> mm
+    c, R, n = run.center, run.radius, run.normal / np.linalg.norm(run.normal)
+
+    fig = _figure(7.0, 6.4)
+    ax = fig.add_subplot(projection="3d")
+    theta = np.linspace(0.0, 2.0 * np.pi, 361)
+    n1 = run.P_desired[0] - c
+    n1 = n1 - (n1 @ n) * n
+    n1 = n1 / np.linalg.norm(n1)
+    n2 = np.cross(n, n1)
+    circle = c + R * (np.cos(theta)[:, None] * n1 + np.sin(theta)[:, None] * n2)
+    ax.plot(*(scale * circle.T), color="black", lw=1.4, ls="--", label="desired circle")
+    colours = ("tab:red", "tab:blue", "tab:green", "tab:purple")
+    extent = [scale * circle]
+    for (label, P), colour in zip(curves, colours, strict=False):
+        deviation = np.linalg.norm(P - magnified(P, c, R, n, 0.0), axis=1)
+        worst = float(np.nanmax(deviation)) if len(deviation) else 0.0
+        factor = nice_factor(R / 6.0 / worst) if worst > 0.0 else 1.0
+        M = scale * magnified(P, c, R, n, factor)
+        extent.append(M[np.all(np.isfinite(M), axis=1)])
+        text = f"{label}: deviation ×{factor:g} (max {scale * worst:.3g} mm)"
+        ax.plot(*M.T, color=colour, lw=1.0, label=text)
+    start = scale * run.P_desired[0]
+    ax.scatter(*start, color="black", s=25, depthshade=False, label="start")
+    k = max(1, len(run.P_desired) // 10)
+    direction = run.P_desired[k] - run.P_desired[0]
+    if np.linalg.norm(direction) > 0.0:  # direction of travel
+        arrow = scale * 0.4 * R * direction / np.linalg.norm(direction)
+        ax.quiver(*start, *arrow, color="black", lw=1.2, arrow_length_ratio=0.3)
+    ax.scatter(*(scale * c), color="0.3", marker="+", s=40, depthshade=False)
+    normal_tip = scale * 0.5 * R * n
+    ax.quiver(*(scale * c), *normal_tip, color="0.3", lw=1.0, arrow_length_ratio=0.2)
+    ax.text(*(scale * c + 1.15 * normal_tip), "n", color="0.3")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+    _equal_limits(ax, np.vstack(extent))
+    ax.view_init(elev=22.0, azim=15.0)
+    ax.set_title(f"{name}: tool path around the circle (paper Figure 5)")
+    ax.legend(loc="upper left", fontsize="small")
+    return _save(fig, out)
+
+
+def _equal_limits(ax: Any, points: FloatArray) -> None:
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    mid, half = 0.5 * (lo + hi), 0.6 * float(np.max(hi - lo))
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+
+
+# --- Figure 8 ------------------------------------------------------------------------------------
+
+
+def rho_figure(out: Path, name: str, run: RunData) -> Path | None:
+    """Figure 8: the convergence parameters over time, executions one after the other.
+
+    Returns None (and writes nothing) when no execution of the run stores Theta.
+    """
+    stored = [e for e in run.executions if e.theta is not None]
+    if not stored:
+        return None
+    T = len(run.time) - 1
+    ts = run.ts
+    columns = _THETA_LABELS.get(run.regulator, ((0, r"$\rho$"),))
+    fig = _figure(9.0, 1.0 + 1.9 * len(columns))
+    axes = fig.subplots(len(columns), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (column, label) in zip(axes, columns, strict=True):
+        for e in stored:
+            t = (e.index * T + np.arange(1, T + 1)) * ts
+            theta = np.asarray(e.theta)
+            ax.plot(t, theta[:, column], lw=0.8, color="tab:blue")
+        for e in run.executions:
+            ax.axvline(e.index * T * ts, color="0.6", lw=0.6, ls=":")
+        ax.set_ylabel(f"{label} (1)")
+        ax.set_ylim(0.0, 1.0)
+        ax.grid(True, alpha=0.3)
+    top = axes[0]
+    for e in run.executions:
+        top.text(
+            (e.index + 0.5) * T * ts,
+            1.02,
+            "baseline" if e.index == 0 else str(e.index),
+            ha="center",
+            va="bottom",
+            fontsize="small",
+            transform=top.get_xaxis_transform(),
+        )
+    axes[-1].set_xlabel("time over the executions (s)")
+    axes[-1].set_xlim(0.0, (max(e.index for e in run.executions) + 1) * T * ts)
+    kind = run.regulator.replace("fuzzy-independent", "ILCCfi").replace("fuzzy-unified", "ILCCfu")
+    fig.suptitle(
+        f"{name}: convergence parameters ({kind}); "
+        r"$\Theta$ of execution $j$ shapes $r_{j+1}$ (paper Figure 8)"
+    )
+    return _save(fig, out)
+
+
+# --- Figures 9 and 10 ----------------------------------------------------------------------------
+
+
+def rms_figure(
+    out: Path, summaries: Sequence[RunSummary], labels: Sequence[str], quantity: str
+) -> Path:
+    """Figures 9 and 10: RMS contour error against iteration, every run, log scale.
+
+    Parameters
+    ----------
+    out : Path
+        PNG file to write.
+    summaries : sequence of RunSummary
+        The runs.
+    labels : sequence of str
+        Their legend names.
+    quantity : {"position", "orientation"}
+        Position (mm) or orientation (rad) contour error.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    key, unit = (
+        ("rms_position_mm", "mm") if quantity == "position" else ("rms_orientation_rad", "rad")
+    )
+    fig = _figure(7.5, 4.6)
+    ax = fig.add_subplot()
+    last = 0
+    for summary, label in zip(summaries, labels, strict=True):
+        index = np.array([e.index for e in summary.executions])
+        values = _positive(np.array([getattr(e, key) for e in summary.executions]))
+        if summary.status != "complete":
+            label = f"{label} ({summary.status})"
+        (line,) = ax.plot(index, values, marker="o", ms=4, lw=1.2, label=label)
+        best = summary.best if quantity == "position" else summary.best_orientation
+        if best is not None:
+            ax.plot(
+                best.index,
+                getattr(best, key),
+                marker="*",
+                ms=13,
+                color=line.get_color(),
+                markeredgecolor="black",
+                markeredgewidth=0.6,
+                ls="none",
+            )
+        if len(index):
+            last = max(last, int(index.max()))
+    ax.plot(
+        [],
+        [],
+        marker="*",
+        ms=11,
+        color="0.6",
+        markeredgecolor="black",
+        ls="none",
+        label="best iteration",
+    )
+    ax.set_yscale("log")
+    ax.set_xticks(range(last + 1))
+    ax.set_xticklabels(["baseline" if j == 0 else str(j) for j in range(last + 1)])
+    ax.set_xlabel("iteration")
+    ax.set_ylabel(f"RMS {quantity} contour error ({unit})")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    figure = 9 if quantity == "position" else 10
+    ax.set_title(f"RMS {quantity} contour error against iteration (paper Figure {figure})")
+    return _save(fig, out)
+
+
+# --- Figures 11-18 -------------------------------------------------------------------------------
+
+
+def _representatives(summary: RunSummary, best: int | None) -> list[int]:
+    """Baseline, 1st, 2nd and best iteration indices that exist, in order, no repeats."""
+    stored = {e.index for e in summary.executions}
+    chosen: list[int] = [j for j in (0, 1, 2) if j in stored]
+    if best is not None and best not in chosen:
+        chosen.append(best)
+    return chosen
+
+
+def profiles_figure(out: Path, name: str, run: RunData, summary: RunSummary) -> Path:
+    """Figures 11-18: contour errors over time at representative iterations.
+
+    The baseline, the 1st and 2nd iterations and the best one (by RMS position error for the
+    position panel, by RMS orientation error for the orientation panel, as in the paper), on a
+    log scale so that a best iteration 1000 times below the baseline stays visible. Samples
+    flagged as locally diverging (position error) at the best iteration, when the run stores
+    them, are marked in the position panel.
+    """
+    t = run.time[1:]
+    by_index = {e.index: e for e in run.executions}
+    fig = _figure(9.0, 6.4)
+    axes = fig.subplots(2, 1, sharex=True)
+    panels = (
+        ("position", "mm", "e_position_mm", summary.best),
+        ("orientation", "rad", "e_orientation_rad", summary.best_orientation),
+    )
+    for ax, (quantity, unit, attr, best) in zip(axes, panels, strict=True):
+        best_index = best.index if best is not None else None
+        for j, colour in zip(_representatives(summary, best_index), _PROFILE_COLOURS, strict=False):
+            e = by_index[j]
+            label = _execution_label(j) + (" (best)" if j == best_index else "")
+            ax.plot(t, _positive(getattr(e, attr)), lw=0.9, color=colour, label=label)
+        # Local divergence is a property of the position contour error (SPEC section 6).
+        flags = by_index[best_index].local_divergence if best_index is not None else None
+        if quantity == "position" and best_index is not None and flags is not None:
+            e = by_index[best_index]
+            flagged = np.flatnonzero(flags)
+            if len(flagged):
+                ax.plot(
+                    t[flagged],
+                    getattr(e, attr)[flagged],
+                    "x",
+                    color="tab:red",
+                    ms=5,
+                    label="local divergence",
+                )
+        ax.set_yscale("log")
+        ax.set_ylabel(f"{quantity} contour error ({unit})")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(
+            fontsize="small",
+            ncols=5,
+            loc="lower left",
+            bbox_to_anchor=(0.0, 1.0),
+            frameon=False,
+            borderaxespad=0.1,
+        )
+        _floor(ax)
+    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlim(t[0] if len(t) else 0.0, t[-1] if len(t) else 1.0)
+    fig.suptitle(f"{name}: contour errors at representative iterations (paper Figures 11-18)")
+    return _save(fig, out)
+
+
+def _floor(ax: Any) -> None:
+    """Keep near-zero samples (the start at rest, sign changes) from stretching a log axis.
+
+    The lower limit is a thirtieth of the smallest median among the drawn curves.
+    """
+    medians = []
+    for line in ax.get_lines():
+        v = np.asarray(line.get_ydata(), dtype=float)
+        v = v[np.isfinite(v)]
+        if v.size > 1:
+            medians.append(float(np.median(v)))
+    if medians:
+        lo, hi = ax.get_ylim()
+        ax.set_ylim(max(lo, min(medians) / 30.0), hi)
+
+
+# --- Figures 19 and 20 ---------------------------------------------------------------------------
+
+
+def best_figure(
+    out: Path,
+    runs: Sequence[RunData],
+    summaries: Sequence[RunSummary],
+    labels: Sequence[str],
+    quantity: str,
+) -> Path:
+    """Figures 19 and 20: each run's contour error over time at its best iteration.
+
+    Parameters
+    ----------
+    out : Path
+        PNG file to write.
+    runs : sequence of RunData
+        The runs.
+    summaries : sequence of RunSummary
+        Their summaries, same order.
+    labels : sequence of str
+        Their legend names.
+    quantity : {"position", "orientation"}
+        Position (mm; best by RMS position) or orientation (rad; best by RMS orientation).
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    attr, unit = ("e_position_mm", "mm") if quantity == "position" else ("e_orientation_rad", "rad")
+    fig = _figure(9.0, 4.6)
+    ax = fig.add_subplot()
+    drawn, end = 0, 0.0
+    for run, summary, label in zip(runs, summaries, labels, strict=True):
+        best = summary.best if quantity == "position" else summary.best_orientation
+        if best is None:
+            continue
+        e = next(x for x in run.executions if x.index == best.index)
+        ax.plot(
+            run.time[1:],
+            _positive(getattr(e, attr)),
+            lw=0.9,
+            label=f"{label} (iteration {best.index})",
+        )
+        end = max(end, float(run.time[-1]))
+        drawn += 1
+    if not drawn:
+        ax.text(
+            0.5,
+            0.5,
+            "no run has a learning iteration",
+            ha="center",
+            va="center",
+            transform=ax.transAxes,
+        )
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(f"{quantity} contour error ({unit})")
+    if drawn:
+        ax.set_yscale("log")
+        _floor(ax)
+        ax.set_xlim(0.0, end)
+        fig.legend(fontsize="small", loc="outside lower center", ncols=2)
+    ax.grid(True, which="both", alpha=0.3)
+    figure = 19 if quantity == "position" else 20
+    ax.set_title(
+        f"{quantity.capitalize()} contour error at the best iteration (paper Figure {figure})"
+    )
+    return _save(fig, out)
+
+
+# --- all report figures --------------------------------------------------------------------------
+
+
+def unique_labels(runs: Sequence[RunData]) -> list[str]:
+    """Run names, made unique with the file name where two runs share a name."""
+    names = [run.name for run in runs]
+    return [
+        f"{run.name} ({run.file.stem})" if names.count(run.name) > 1 else run.name for run in runs
+    ]
+
+
+def write_figures(
+    directory: Path,
+    runs: Sequence[RunData],
+    summaries: Sequence[RunSummary],
+    positions: Mapping[int, Sequence[tuple[str, FloatArray]]],
+) -> list[Path]:
+    """Write every report figure into ``directory``.
+
+    Parameters
+    ----------
+    directory : Path
+        Folder for the PNG files (created if needed).
+    runs : sequence of RunData
+        The runs.
+    summaries : sequence of RunSummary
+        Their summaries, same order.
+    positions : mapping of int to sequence of (str, ndarray)
+        Per index into ``runs``, the (label, P) measured tool paths for Figure 5, P shape
+        (N, 3) in m; a run missing here gets no Figure 5.
+
+    Returns
+    -------
+    list of Path
+        The files written, in figure order.
+    """
+    labels = unique_labels(runs)
+    slugs = [slug(label) for label in labels]
+    written: list[Path] = []
+    for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
+        if positions.get(i):
+            written.append(
+                path3d_figure(directory / f"fig05_path3d_{slugs[i]}.png", label, run, positions[i])
+            )
+    for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
+        done = rho_figure(directory / f"fig08_rho_{slugs[i]}.png", label, run)
+        if done is not None:
+            written.append(done)
+    written.append(rms_figure(directory / "fig09_rms_position.png", summaries, labels, "position"))
+    written.append(
+        rms_figure(directory / "fig10_rms_orientation.png", summaries, labels, "orientation")
+    )
+    for i, (run, summary, label) in enumerate(zip(runs, summaries, labels, strict=True)):
+        if run.executions:
+            written.append(
+                profiles_figure(directory / f"fig11_profiles_{slugs[i]}.png", label, run, summary)
+            )
+    written.append(
+        best_figure(directory / "fig19_best_position.png", runs, summaries, labels, "position")
+    )
+    written.append(
+        best_figure(
+            directory / "fig20_best_orientation.png", runs, summaries, labels, "orientation"
+        )
+    )
+    return written
+
+
+# --- Figure 21 -----------------------------------------------------------------------------------
+
+
+def timing_figure(
+    out: Path,
+    name: str,
+    samples: Mapping[str, FloatArray],
+    sample_time_s: float,
+    passes: int,
+) -> Path:
+    """Figure 21 analogue: per-sample computation time over the timed passes, and per part.
+
+    Parameters
+    ----------
+    out : Path
+        PNG file to write.
+    name : str
+        Experiment name (title).
+    samples : mapping of str to ndarray
+        Per part, durations in s of shape (passes * T,), as returned by the timing harness;
+        must hold ``"total_with_servo"``.
+    sample_time_s : float
+        The budget, s.
+    passes : int
+        Number of timed passes (executions) the samples span.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    ms = {key: 1e3 * np.asarray(value, dtype=float) for key, value in samples.items()}
+    budget = 1e3 * sample_time_s
+    fig = _figure(9.5, 6.6)
+    top, bottom = fig.subplots(2, 1, height_ratios=(1.5, 1.0))
+    turnaround = ms["total_with_servo"]
+    n = len(turnaround)
+    T = n // max(passes, 1)
+    t = np.arange(n) * sample_time_s
+    top.plot(
+        t,
+        turnaround,
+        lw=0.5,
+        color="tab:blue",
+        label="total_with_servo: ε, J + regulator + learning + servo",
+    )
+    top.axhline(budget, color="tab:red", lw=1.2, ls="--", label=f"sample time {budget:g} ms")
+    p99_total = float(np.percentile(turnaround, 99.0))
+    top.axhline(p99_total, color="black", lw=0.8, ls="--", label=f"p99 {p99_total:.3f} ms")
+    top.axhline(
+        float(np.mean(turnaround)),
+        color="black",
+        lw=0.8,
+        ls=":",
+        label=f"mean {np.mean(turnaround):.3f} ms",
+    )
+    for p in range(1, passes):
+        top.axvline(p * T * sample_time_s, color="0.6", lw=0.6, ls=":")
+    top.set_yscale("log")
+    low = float(np.min(turnaround[turnaround > 0])) if np.any(turnaround > 0) else 1e-3 * budget
+    top.set_ylim(low / 1.5, max(10.0 * budget, 1.5 * float(np.max(turnaround))))
+    top.set_xlabel(f"time over the {passes} timed pass(es) of the execution (s)")
+    top.set_ylabel("computation time per sample (ms)")
+    top.set_xlim(0.0, n * sample_time_s)
+    top.grid(True, which="both", alpha=0.3)
+    top.legend(fontsize="small", ncols=2, loc="upper right")
+
+    names = list(ms)
+    means = np.array([np.mean(ms[k]) for k in names])
+    p99 = np.array([np.percentile(ms[k], 99.0) for k in names])
+    worst = np.array([np.max(ms[k]) for k in names])
+    y = np.arange(len(names))
+    bottom.barh(y, means, color="tab:blue", alpha=0.8, label="mean")
+    bottom.scatter(p99, y, marker="|", s=160, color="black", label="p99", zorder=3)
+    bottom.scatter(worst, y, marker="x", s=30, color="tab:red", label="max", zorder=3)
+    bottom.axvline(budget, color="tab:red", lw=1.2, ls="--")
+    bottom.set_yticks(y)
+    bottom.set_yticklabels(names)
+    bottom.invert_yaxis()
+    bottom.set_xscale("log")
+    bottom.set_xlabel("computation time per sample (ms)")
+    bottom.grid(True, which="both", axis="x", alpha=0.3)
+    bottom.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.suptitle(
+        f"{name}: per-sample online work against the {budget:g} ms budget (paper Figure 21)"
+    )
+    return _save(fig, out)

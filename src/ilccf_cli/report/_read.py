@@ -1,0 +1,233 @@
+"""Read what a report needs from a run file in one pass, and the robot a run was made with.
+
+This is the report's I/O layer: :func:`load_run` validates the file with
+:func:`ilccf_cli.storage.read_run` (format, executions, metrics) and then reads the signals of every
+execution at once, so that a damaged or truncated file fails here, with one message that names the
+file, and never halfway through drawing a figure.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.errors import InputError
+from ilccf_cli.storage import read_run
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: Datasets every stored execution has, (T,) each.
+_REQUIRED = ("e_position", "e_orientation")
+
+
+@dataclass(frozen=True, eq=False)
+class ExecutionData:
+    """The signals of one stored execution that the report uses.
+
+    Attributes
+    ----------
+    index : execution number j (0 is the baseline).
+    e_position_mm : (T,) position contour error at k = 1..T, mm.
+    e_orientation_rad : (T,) orientation contour error at k = 1..T, rad.
+    theta : (T, p) diagonal of Theta(k) at k = 1..T, or None (no learning).
+    fallback : (T,) samples where the Sugeno fallback rho_max was used, or None.
+    local_divergence : (T,) samples flagged as locally diverging, or None when not stored.
+    local_divergence_count : the stored count of such samples, or None when not stored.
+    y : (T + 1, m) measured joint positions at k = 0..T, rad, or None when not stored.
+    diverged : the divergence guard's verdict on this execution ("" if it passed).
+    """
+
+    index: int
+    e_position_mm: FloatArray
+    e_orientation_rad: FloatArray
+    theta: FloatArray | None = None
+    fallback: BoolArray | None = None
+    local_divergence: BoolArray | None = None
+    local_divergence_count: int | None = None
+    y: FloatArray | None = None
+    diverged: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class RunData:
+    """A run file read for a report.
+
+    Attributes
+    ----------
+    file : the run file.
+    name : experiment name.
+    status : ``complete``, ``diverged``, ``interrupted``, ``failed`` or ``running``.
+    message : why the run stopped, if it did not complete.
+    mode : ``learn`` or ``simulate``.
+    regulator : ``fixed``, ``fuzzy-independent``, ``fuzzy-unified`` or ``none``.
+    time : (T + 1,) sample times k = 0..T, s.
+    P_desired : (T + 1, 3) desired tool positions, m.
+    center, normal : (3,) circle centre (m) and unit plane normal.
+    radius : circle radius, m.
+    executions : the executions in order of their index.
+    config_files : text of every config file the run was made from, keyed by path.
+    """
+
+    file: Path
+    name: str
+    status: str
+    message: str
+    mode: str
+    regulator: str
+    time: FloatArray
+    P_desired: FloatArray
+    center: FloatArray
+    radius: float
+    normal: FloatArray
+    executions: tuple[ExecutionData, ...]
+    config_files: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def ts(self) -> float:
+        """Sample time, s."""
+        return float(self.time[1] - self.time[0]) if len(self.time) > 1 else 0.0
+
+
+def _optional(group: h5py.Group, name: str, dtype: Any) -> Any:
+    return np.asarray(group[name][()], dtype=dtype) if name in group else None
+
+
+def _vector(group: h5py.Group, name: str) -> FloatArray:
+    """A (3,) vector stored as a dataset (how RunWriter stores arrays) or as an attribute."""
+    value = group[name][()] if name in group else group.attrs[name]
+    return np.asarray(value, dtype=float)
+
+
+def load_run(file: Path) -> RunData:
+    """Read a run file for a report.
+
+    Parameters
+    ----------
+    file : Path
+        An HDF5 run file written by ``ilccf learn`` or ``ilccf simulate``.
+
+    Returns
+    -------
+    RunData
+
+    Raises
+    ------
+    InputError
+        The file is missing, is not HDF5, is not an ilccf run, or is damaged or truncated
+        (a dataset is missing, unreadable or has the wrong shape). The message names the file.
+    """
+    stored = read_run(file)  # format, executions group, metrics attributes
+    try:
+        with h5py.File(file, "r") as h5:
+            path = h5["path"]
+            time = np.asarray(path["time"][()], dtype=float)
+            P = np.asarray(path["P"][()], dtype=float)
+            center = _vector(path, "center_m")
+            normal = _vector(path, "normal")
+            radius = float(path.attrs["radius_m"])
+            T = len(time) - 1
+            executions = []
+            for stored_execution in stored.executions:
+                j = stored_execution.index
+                g = h5["executions"][str(j)]
+                missing = [name for name in _REQUIRED if name not in g]
+                if missing:
+                    raise InputError(
+                        f"{file}: execution {j} has no dataset {missing[0]!r} (truncated?)"
+                    )
+                e_pos = np.asarray(g["e_position"][()], dtype=float)
+                e_ori = np.asarray(g["e_orientation"][()], dtype=float)
+                if e_pos.shape != (T,) or e_ori.shape != (T,):
+                    raise InputError(
+                        f"{file}: execution {j}: expected e_position and e_orientation of shape "
+                        f"({T},), found {e_pos.shape} and {e_ori.shape}"
+                    )
+                count = g.attrs.get("local_divergence_count")
+                executions.append(
+                    ExecutionData(
+                        index=j,
+                        e_position_mm=e_pos,
+                        e_orientation_rad=e_ori,
+                        theta=_optional(g, "theta", float),
+                        fallback=_optional(g, "fallback", bool),
+                        local_divergence=_optional(g, "local_divergence", bool),
+                        local_divergence_count=None if count is None else int(count),
+                        y=_optional(g, "y", float),
+                        diverged=str(stored_execution.attrs.get("diverged", "")),
+                    )
+                )
+    except InputError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"{file}: damaged or truncated run file ({first})") from None
+    attrs = stored.attrs
+    try:
+        config_files = stored.config_files() if "config_files" in attrs else {}
+    except (json.JSONDecodeError, TypeError):
+        config_files = {}
+    return RunData(
+        file=file,
+        name=stored.name,
+        status=str(attrs.get("status", "unknown")),
+        message=str(attrs.get("message", "")),
+        mode=str(attrs.get("mode", "learn")),
+        regulator=str(attrs.get("regulator", "none")),
+        time=time,
+        P_desired=P,
+        center=center,
+        radius=radius,
+        normal=normal,
+        executions=tuple(executions),
+        config_files=config_files,
+    )
+
+
+def robot_from_run(run: RunData) -> Any | None:
+    """Rebuild the robot a run was made with from the config texts stored in the run.
+
+    Parameters
+    ----------
+    run : RunData
+        A run read by `load_run`.
+
+    Returns
+    -------
+    ilccf_cli.robot.Robot or None
+        None when the run does not hold a URDF and a robot TOML naming the tool frame, or
+        when they no longer build a model (the caller then skips what needs the robot).
+    """
+    import pinocchio as pin
+
+    from ilccf_cli.robot import Robot
+
+    urdf = [text for name, text in run.config_files.items() if name.endswith(".urdf")]
+    frames = []
+    for name, text in run.config_files.items():
+        if name.endswith(".toml"):
+            try:
+                data = tomllib.loads(text)
+            except tomllib.TOMLDecodeError:
+                continue
+            if isinstance(data.get("tool_frame"), str) and "urdf" in data:
+                frames.append(data["tool_frame"])
+    if len(urdf) != 1 or len(frames) != 1:
+        return None
+    try:
+        model = pin.buildModelFromXML(urdf[0])
+        return Robot(model, frames[0])
+    except (RuntimeError, ValueError, InputError):
+        return None
+
+
+def tool_positions(robot: Any, y: FloatArray) -> FloatArray:
+    """Tool positions (N, 3) in m at the joint positions y (N, m), by forward kinematics."""
+    return np.array([robot.tool_pose(q)[0] for q in y])

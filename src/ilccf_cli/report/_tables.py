@@ -1,0 +1,241 @@
+"""Per-run summaries of the contour errors, computed from the stored signals (pure numpy).
+
+Definitions (the paper's Section 4.6 and its results table):
+
+- Metrics of an execution: RMS and maximum over k = 1..T of the position contour error (mm) and
+  of the orientation contour error (rad), recomputed from the ``e_position`` and ``e_orientation``
+  signals (not copied from the stored attributes).
+- Best iteration: among the learning iterations j >= 1 of a ``learn`` run, the one with the
+  smallest RMS position contour error; ``best`` carries that execution's four metrics. The
+  baseline (j = 0) is not a candidate: "best (iteration)" in the paper is a learning iteration,
+  and a run whose learning only made things worse should show a reduction factor below 1, not
+  1. Executions whose errors are not finite are skipped. A ``simulate`` run, or a run that
+  stopped after its baseline, has no best iteration (None).
+- Best orientation iteration: likewise, by the smallest RMS orientation contour error. The paper
+  reports it separately (Case 1: position best at iteration 4, orientation best at 3), so the
+  table shows the orientation columns at that iteration; ``best`` stays the position one.
+- Reduction factor: baseline RMS / best RMS (> 1 means learning reduced the error).
+- Local divergence: the sum of the stored per-execution counts over the learning iterations, and
+  the count at the best iteration; None when the run stores no such count.
+- Fallbacks: the number of samples where the Sugeno regulator fired no rule and used rho_max,
+  summed over every execution that evaluated the regulator (the baseline included: its Theta
+  shapes the first learning iteration); None when the run has no regulator output.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.report._read import ExecutionData, RunData
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ExecutionMetrics:
+    """RMS and maximum contour errors of one execution.
+
+    Attributes
+    ----------
+    index : execution number j (0 is the baseline).
+    rms_position_mm, max_position_mm : position contour error over k = 1..T, mm.
+    rms_orientation_rad, max_orientation_rad : orientation contour error over k = 1..T, rad.
+    """
+
+    index: int
+    rms_position_mm: float
+    max_position_mm: float
+    rms_orientation_rad: float
+    max_orientation_rad: float
+
+    @property
+    def finite(self) -> bool:
+        """True when all four metrics are finite numbers."""
+        return all(
+            math.isfinite(v)
+            for v in (
+                self.rms_position_mm,
+                self.max_position_mm,
+                self.rms_orientation_rad,
+                self.max_orientation_rad,
+            )
+        )
+
+    def as_dict(self) -> dict[str, int | float | None]:
+        """The JSON form: index and the four metrics (a non-finite metric becomes None)."""
+        out: dict[str, int | float | None] = {"index": self.index}
+        for key in (
+            "rms_position_mm",
+            "max_position_mm",
+            "rms_orientation_rad",
+            "max_orientation_rad",
+        ):
+            value = float(getattr(self, key))
+            out[key] = value if math.isfinite(value) else None
+        return out
+
+
+def execution_metrics(
+    index: int, e_position_mm: FloatArray, e_orientation_rad: FloatArray
+) -> ExecutionMetrics:
+    """Metrics of one execution from its error signals.
+
+    Parameters
+    ----------
+    index : int
+        Execution number j.
+    e_position_mm : ndarray, shape (T,)
+        Position contour error at k = 1..T, mm.
+    e_orientation_rad : ndarray, shape (T,)
+        Orientation contour error at k = 1..T, rad.
+
+    Returns
+    -------
+    ExecutionMetrics
+        NaN metrics for empty signals.
+    """
+    e_p = np.asarray(e_position_mm, dtype=float)
+    e_o = np.asarray(e_orientation_rad, dtype=float)
+    if e_p.size == 0 or e_o.size == 0:
+        nan = float("nan")
+        return ExecutionMetrics(index, nan, nan, nan, nan)
+    return ExecutionMetrics(
+        index=index,
+        rms_position_mm=float(np.sqrt(np.mean(e_p**2))),
+        max_position_mm=float(np.max(e_p)),
+        rms_orientation_rad=float(np.sqrt(np.mean(e_o**2))),
+        max_orientation_rad=float(np.max(e_o)),
+    )
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What the report prints for one run (see the module docstring for the definitions).
+
+    Attributes
+    ----------
+    name, file, status, message : the run's identity and how it ended.
+    executions : metrics of every stored execution, in order.
+    best : the best learning iteration by RMS position error, or None.
+    best_orientation : the best learning iteration by RMS orientation error, or None.
+    local_divergence_total, local_divergence_at_best : counts, or None when not stored.
+    fallback_total : Sugeno fallback samples, or None when the run has no regulator output.
+    """
+
+    name: str
+    file: str
+    status: str
+    message: str
+    executions: tuple[ExecutionMetrics, ...]
+    best: ExecutionMetrics | None
+    best_orientation: ExecutionMetrics | None
+    local_divergence_total: int | None
+    local_divergence_at_best: int | None
+    fallback_total: int | None
+
+    @property
+    def baseline(self) -> ExecutionMetrics | None:
+        """Metrics of the baseline execution (j = 0), or None if it was not stored."""
+        return next((e for e in self.executions if e.index == 0), None)
+
+    @property
+    def position_reduction(self) -> float | None:
+        """Baseline RMS position error / best RMS position error, or None."""
+        return _ratio(self.baseline, self.best, "rms_position_mm")
+
+    @property
+    def orientation_reduction(self) -> float | None:
+        """Baseline RMS orientation error / best RMS orientation error, or None."""
+        return _ratio(self.baseline, self.best_orientation, "rms_orientation_rad")
+
+    def as_dict(self) -> dict[str, object]:
+        """The JSON form of the run: name, file, executions and best."""
+        return {
+            "name": self.name,
+            "file": self.file,
+            "executions": [e.as_dict() for e in self.executions],
+            "best": None if self.best is None else self.best.as_dict(),
+        }
+
+
+def _ratio(
+    baseline: ExecutionMetrics | None, best: ExecutionMetrics | None, key: str
+) -> float | None:
+    if baseline is None or best is None:
+        return None
+    num, den = float(getattr(baseline, key)), float(getattr(best, key))
+    if not (math.isfinite(num) and math.isfinite(den)) or den <= 0.0:
+        return None
+    return num / den
+
+
+def best_iteration(
+    executions: Sequence[ExecutionMetrics], key: str = "rms_position_mm"
+) -> ExecutionMetrics | None:
+    """The learning iteration (index >= 1, finite metrics) with the smallest ``key``, or None.
+
+    Ties go to the earlier iteration.
+    """
+    candidates = [e for e in executions if e.index >= 1 and e.finite]
+    if not candidates:
+        return None
+    return min(candidates, key=lambda e: (float(getattr(e, key)), e.index))
+
+
+def _local_divergence(execution: ExecutionData) -> int | None:
+    if execution.local_divergence_count is not None:
+        return execution.local_divergence_count
+    if execution.local_divergence is not None:
+        return int(np.count_nonzero(execution.local_divergence))
+    return None
+
+
+def summarize(run: RunData) -> RunSummary:
+    """Summarize a run read by :func:`~ilccf_cli.report.load_run`.
+
+    Parameters
+    ----------
+    run : RunData
+        The run's signals.
+
+    Returns
+    -------
+    RunSummary
+    """
+    metrics = tuple(
+        execution_metrics(e.index, e.e_position_mm, e.e_orientation_rad) for e in run.executions
+    )
+    learning = run.mode == "learn"
+    best = best_iteration(metrics) if learning else None
+    best_ori = best_iteration(metrics, "rms_orientation_rad") if learning else None
+
+    counts = {e.index: _local_divergence(e) for e in run.executions}
+    stored = [c for j, c in counts.items() if j >= 1 and c is not None]
+    total = int(sum(stored)) if stored else None
+    at_best = counts.get(best.index) if best is not None else None
+
+    fallbacks = [
+        int(np.count_nonzero(e.fallback)) for e in run.executions if e.fallback is not None
+    ]
+    return RunSummary(
+        name=run.name,
+        file=str(run.file),
+        status=run.status,
+        message=run.message,
+        executions=metrics,
+        best=best,
+        best_orientation=best_ori,
+        local_divergence_total=total,
+        local_divergence_at_best=at_best,
+        fallback_total=int(sum(fallbacks)) if fallbacks else None,
+    )
+
+
+def report_document(summaries: Sequence[RunSummary]) -> dict[str, object]:
+    """The ``ilccf report --json`` document: ``{"runs": [RunSummary.as_dict(), ...]}``."""
+    return {"runs": [s.as_dict() for s in summaries]}

@@ -1,0 +1,250 @@
+"""Timing harness of the per-sample online work (``ilccf check-timing``): no files, no printing.
+
+At sample k + 1 of an execution the controller measures y(k + 1) and, before sample k + 2, must:
+
+- ``eps_J``: evaluate the tool kinematics at y(k + 1) and the equivalent contour error eps(k + 1)
+  with its Jacobian J(k + 1) (with the tangential component when the design has it);
+- ``regulator``: evaluate the regulator on eps(k + 1)[:5] and form diag Theta(k + 1);
+- ``learning``: step the online learner to get Delta r(k), store r_{j+1}(k) = r_j(k) + Delta r(k);
+- ``servo``: the computed-torque servo of the next sample, u = Kp (r - q) - Kd qdot and
+  tau = RNEA(nominal, q, qdot, u), ``servo_ticks`` times per learning sample.
+
+The paper's dSPACE "turnaround time" covers the servo (feedback linearization) and the learning
+together; ``total_with_servo`` is that scope and ``total`` the learning work alone.
+
+Each part is timed alone (one pass, its own timer around each part), ``total`` and
+``total_with_servo`` are timed as one block (separate passes, so the learner's state runs through
+the execution once per pass and every pass does exactly what the controller would). All work
+runs on a real execution's measured data: the learner is reset at the start of every pass, as at
+the start of an execution. The garbage collector is paused and OpenBLAS is held to one thread while
+timing (a real-time loop would not let either run mid-sample); what
+remains is the jitter of the Python interpreter and the OS, which the statistics report as it is.
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
+
+from ilccf_cli.fuzzy import Regulator
+from ilccf_cli.path import ContourTask
+from ilccf_cli.robot import Robot
+
+FloatArray = NDArray[np.float64]
+
+PARTS = ("eps_J", "regulator", "learning", "servo")
+TOTALS = ("total", "total_with_servo")
+
+
+class Learner(Protocol):
+    """What the harness needs of an online learner (``TruncatedLearner``, ``StateSpaceLearner``)."""
+
+    def reset(self) -> None:
+        """Start an execution."""
+        ...
+
+    def step(self, eps: FloatArray, J: FloatArray, theta: FloatArray) -> FloatArray:
+        """Return Delta r(k) (m,) from eps (p,), J (p, m), diag Theta (p,)."""
+        ...
+
+
+@dataclass(frozen=True)
+class TimingInputs:
+    """The objects and the execution data the online work runs on.
+
+    Attributes
+    ----------
+    robot : the robot whose kinematics give eps and J (the true arm: it is what is measured).
+    nominal_robot : the model inside the computed torque.
+    task : the contour task.
+    learner : the online learner of the design (reset at the start of every pass).
+    regulator : the Theta regulator (universes set).
+    y : (T + 1, m) measured joint positions of a real execution, rad.
+    qdot : (T + 1, m) joint velocities of that execution, rad/s (what the servo reads).
+    r : (T, m) the execution's command, rad.
+    kp, kd : (m,) PD gains.
+    Pd, tangent : (T + 1, 3) desired points (m) and unit tangents, or None when the design has
+        no tangential component.
+    servo_ticks : servo evaluations per learning sample.
+    """
+
+    robot: Robot
+    nominal_robot: Robot
+    task: ContourTask
+    learner: Learner
+    regulator: Regulator
+    y: FloatArray
+    qdot: FloatArray
+    r: FloatArray
+    kp: FloatArray
+    kd: FloatArray
+    Pd: FloatArray | None = None
+    tangent: FloatArray | None = None
+    servo_ticks: int = 1
+
+
+@dataclass(frozen=True)
+class TimingSamples:
+    """Durations of the timed work, seconds, one value per sample and pass.
+
+    Attributes
+    ----------
+    samples : per name of ``PARTS + TOTALS``, shape (passes * T,), pass after pass.
+    passes : number of timed passes.
+    r_next : (T, m) the learnt command r_{j+1} of the last pass, rad (the work really done).
+    """
+
+    samples: dict[str, FloatArray]
+    passes: int
+    r_next: FloatArray
+
+
+def statistics_ms(durations_s: FloatArray) -> dict[str, float]:
+    """Mean, median, 99th percentile and maximum of durations (s), in ms."""
+    d = 1e3 * np.asarray(durations_s, dtype=float)
+    return {
+        "mean_ms": float(np.mean(d)),
+        "p50_ms": float(np.median(d)),
+        "p99_ms": float(np.percentile(d, 99.0)),
+        "max_ms": float(np.max(d)),
+    }
+
+
+def _sample_work(
+    inp: TimingInputs, r_next: FloatArray
+) -> tuple[
+    Callable[[int], tuple[FloatArray, FloatArray]],
+    Callable[[FloatArray], FloatArray],
+    Callable[[int, FloatArray, FloatArray, FloatArray], None],
+    Callable[[int], None],
+]:
+    """The four parts of the work at sample k + 1, as closures over the inputs."""
+    robot, task, learner, regulator = inp.robot, inp.task, inp.learner, inp.regulator
+    y, qdot, r, kp, kd = inp.y, inp.qdot, inp.r, inp.kp, inp.kd
+    Pd, tangent = inp.Pd, inp.tangent
+    tangential = Pd is not None and tangent is not None
+    model_n, data_n = inp.nominal_robot.model, inp.nominal_robot.data
+    ticks = inp.servo_ticks
+    rnea = pin.rnea
+
+    def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
+        q = y[k + 1]
+        kin = robot.kinematics(q)
+        if tangential:
+            return task.error(kin, q, Pd[k + 1], tangent[k + 1])  # type: ignore[index]
+        return task.error(kin, q)
+
+    def theta_of(eps: FloatArray) -> FloatArray:
+        theta5, _ = regulator.evaluate_one(eps[:5].tolist())
+        return np.array((*theta5, 1.0) if tangential else theta5)
+
+    def learn(k: int, eps: FloatArray, J: FloatArray, theta: FloatArray) -> None:
+        r_next[k] = r[k] + learner.step(eps, J, theta)
+
+    def servo(k: int) -> None:
+        # The servo of the next sample reads the state measured at k + 1 and the command r(k + 1).
+        q, v = y[k + 1], qdot[k + 1]
+        rk = r[min(k + 1, len(r) - 1)]
+        for _ in range(ticks):
+            rnea(model_n, data_n, q, v, kp * (rk - q) - kd * v)
+
+    return eps_J, theta_of, learn, servo
+
+
+def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> TimingSamples:
+    """Time the per-sample online work on every sample of an execution.
+
+    Parameters
+    ----------
+    inp : TimingInputs
+        Objects and execution data; T = len(inp.r) samples.
+    passes : int
+        Timed passes over the execution for each of the three kinds of pass (parts alone,
+        ``total``, ``total_with_servo``).
+    warmup : int
+        Samples run untimed before the first pass (caches, lazy imports).
+
+    Returns
+    -------
+    TimingSamples
+        Durations in s per part and total, each of shape (passes * T,).
+    """
+    T = len(inp.r)
+    r_next = np.empty_like(inp.r)
+    eps_J, theta_of, learn, servo = _sample_work(inp, r_next)
+    clock = time.perf_counter_ns
+    out = {name: np.empty((passes, T)) for name in PARTS + TOTALS}
+
+    def parts_pass(p: int) -> None:
+        a, b, c, s = out["eps_J"][p], out["regulator"][p], out["learning"][p], out["servo"][p]
+        for k in range(T):
+            t0 = clock()
+            eps, J = eps_J(k)
+            t1 = clock()
+            theta = theta_of(eps)
+            t2 = clock()
+            learn(k, eps, J, theta)
+            t3 = clock()
+            servo(k)
+            t4 = clock()
+            a[k], b[k], c[k], s[k] = t1 - t0, t2 - t1, t3 - t2, t4 - t3
+
+    def total_pass(p: int, with_servo: bool) -> None:
+        row = out["total_with_servo" if with_servo else "total"][p]
+        for k in range(T):
+            t0 = clock()
+            eps, J = eps_J(k)
+            learn(k, eps, J, theta_of(eps))
+            if with_servo:
+                servo(k)
+            row[k] = clock() - t0
+
+    enabled = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    try:
+        with threadpool_limits(limits=1, user_api="blas"):
+            inp.learner.reset()
+            for k in range(min(warmup, T)):
+                eps, J = eps_J(k)
+                learn(k, eps, J, theta_of(eps))
+                servo(k)
+            for p in range(passes):
+                inp.learner.reset()
+                parts_pass(p)
+                inp.learner.reset()
+                total_pass(p, with_servo=False)
+                inp.learner.reset()
+                total_pass(p, with_servo=True)
+    finally:
+        if enabled:
+            gc.enable()
+    samples = {name: 1e-9 * v.reshape(-1) for name, v in out.items()}
+    return TimingSamples(samples, passes, r_next)
+
+
+def timing_document(result: TimingSamples, sample_time_s: float) -> dict[str, Any]:
+    """The ``ilccf check-timing --json`` document.
+
+    ``fits_budget`` is True when the 99th percentile of ``total_with_servo`` (the scope of the
+    paper's turnaround time) does not exceed the sample time: a percentile, not the maximum,
+    because a general-purpose OS interrupts a Python process now and then for longer than any
+    sample's work; the maximum is reported beside it.
+    """
+    total_with_servo = statistics_ms(result.samples["total_with_servo"])
+    sample_time_ms = 1e3 * sample_time_s
+    return {
+        "sample_time_ms": sample_time_ms,
+        "parts": {name: statistics_ms(result.samples[name]) for name in PARTS},
+        "total": statistics_ms(result.samples["total"]),
+        "total_with_servo": total_with_servo,
+        "fits_budget": bool(total_with_servo["p99_ms"] <= sample_time_ms),
+    }

@@ -1,0 +1,331 @@
+"""`ilccf report`: the results table, the JSON document and the figures from run files."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ilccf_cli.cli import app
+from ilccf_cli.errors import InputError
+from ilccf_cli.report import load_run, summarize
+from ilccf_cli.report._figures import magnified, nice_factor
+from ilccf_cli.storage import RunWriter
+
+from .conftest import CONFIGS
+
+runner = CliRunner()
+EXPERIMENTS = CONFIGS / "experiments"
+STANDARD = sorted(EXPERIMENTS.glob("*.toml"))
+METRIC_KEYS = {
+    "index",
+    "rms_position_mm",
+    "max_position_mm",
+    "rms_orientation_rad",
+    "max_orientation_rad",
+}
+T = 10
+
+# Synthetic run: position errors alternate between two values, orientation errors are constant,
+# so every metric is known by hand. Iteration 1 has the smallest RMS position error (0.35355 mm),
+# iteration 2 the smallest RMS orientation error (1e-4 rad).
+POSITION = {0: (3.0, 4.0), 1: (0.3, 0.4), 2: (0.6, 0.8)}  # mm, alternating
+ORIENTATION = {0: 2e-3, 1: 4e-4, 2: 1e-4}  # rad
+LOCAL = {1: 2, 2: 3}  # locally diverging samples per learning iteration
+FALLBACK = {0: 1, 1: 2, 2: 0}  # Sugeno fallback samples
+
+
+def write_synthetic(file: Path, regulator: str = "fuzzy-independent", local: bool = True) -> Path:
+    """A 3-execution run with T = 10 samples and hand-computable metrics."""
+    time = np.arange(T + 1) * 1e-3
+    angle = np.linspace(0.0, 0.5, T + 1)
+    P = np.column_stack([0.02 * np.cos(angle), 0.02 * np.sin(angle), np.zeros(T + 1)])
+    attrs = {
+        "name": "synthetic",
+        "mode": "learn",
+        "design": "robust",
+        "regulator": regulator,
+        "components": json.dumps(["eps_p1", "eps_p2", "eps_o1", "eps_o2", "eps_q6", "eps_t"]),
+        "rule_names": json.dumps([]),
+        "config_files": json.dumps({}),
+    }
+    path_group = {
+        "time": time,
+        "P": P,
+        "tangent": np.zeros((T + 1, 3)),
+        "q": np.zeros((T + 1, 6)),
+        "center_m": np.zeros(3),
+        "radius_m": 0.02,
+        "normal": np.array([0.0, 0.0, 1.0]),
+        "tool_axis": np.array([0.0, 0.0, -1.0]),
+    }
+    writer = RunWriter(file, attrs, path_group)
+    for j, (a, b) in POSITION.items():
+        e_pos = np.tile([a, b], T // 2)
+        fallback = np.zeros(T, dtype=bool)
+        fallback[: FALLBACK[j]] = True
+        theta = np.column_stack([np.full(T, 0.2 + 0.1 * j)] * 5 + [np.ones(T)])
+        datasets = {
+            "time": time,
+            "y": np.zeros((T + 1, 6)),
+            "e_position": e_pos,
+            "e_orientation": np.full(T, ORIENTATION[j]),
+            "theta": theta,
+            "fallback": fallback,
+        }
+        if local:
+            flags = np.zeros(T, dtype=bool)
+            flags[: LOCAL.get(j, 0)] = True
+            datasets["local_divergence"] = flags
+        # Deliberately wrong stored metrics: the report must recompute them from the signals.
+        metrics = {
+            "rms_position_mm": 99.0,
+            "max_position_mm": 99.0,
+            "rms_orientation_rad": 99.0,
+            "max_orientation_rad": 99.0,
+        }
+        writer.add(j, datasets, {"index": j, "kind": "learning" if j else "baseline", **metrics})
+    writer.finish("complete")
+    return file
+
+
+@pytest.fixture()
+def synthetic(tmp_path: Path) -> Path:
+    return write_synthetic(tmp_path / "synthetic.h5")
+
+
+def report(*args: str | Path) -> tuple[int, str, str]:
+    result = runner.invoke(app, ["report", *map(str, args)])
+    return result.exit_code, result.stdout, result.output
+
+
+# --- the summary of a run with known values ------------------------------------------------------
+
+
+def test_summary_of_synthetic_run_matches_hand_computed_metrics(synthetic: Path) -> None:
+    s = summarize(load_run(synthetic))
+    assert [e.index for e in s.executions] == [0, 1, 2]
+    base = s.executions[0]
+    assert base.rms_position_mm == pytest.approx(math.sqrt((9.0 + 16.0) / 2.0))
+    assert base.max_position_mm == 4.0
+    assert base.rms_orientation_rad == pytest.approx(2e-3)
+    assert s.executions[2].rms_position_mm == pytest.approx(math.sqrt((0.36 + 0.64) / 2.0))
+
+
+def test_best_is_the_smallest_rms_learning_iteration_not_the_last(synthetic: Path) -> None:
+    s = summarize(load_run(synthetic))
+    assert s.best is not None and s.best.index == 1
+    assert s.best.rms_position_mm == pytest.approx(math.sqrt(0.125))
+    assert s.best.max_position_mm == pytest.approx(0.4)
+    assert s.best.rms_orientation_rad == pytest.approx(4e-4)  # at the position best
+    assert s.best_orientation is not None and s.best_orientation.index == 2
+    assert s.position_reduction == pytest.approx(10.0)
+    assert s.orientation_reduction == pytest.approx(20.0)
+
+
+def test_local_divergence_and_fallbacks_are_counted(synthetic: Path) -> None:
+    s = summarize(load_run(synthetic))
+    assert s.local_divergence_total == 5  # iterations 1 and 2; the baseline has none
+    assert s.local_divergence_at_best == 2
+    assert s.fallback_total == 3  # every execution that evaluated the regulator
+
+
+def test_local_divergence_is_none_when_the_run_does_not_store_it(tmp_path: Path) -> None:
+    s = summarize(load_run(write_synthetic(tmp_path / "old.h5", local=False)))
+    assert s.local_divergence_total is None and s.local_divergence_at_best is None
+
+
+def test_a_simulate_run_has_no_best_iteration(synthetic: Path) -> None:
+    with h5py.File(synthetic, "a") as h5:
+        h5.attrs["mode"] = "simulate"
+    s = summarize(load_run(synthetic))
+    assert s.best is None and s.position_reduction is None
+
+
+# --- the command ---------------------------------------------------------------------------------
+
+
+def test_report_json_has_exactly_the_specified_keys(synthetic: Path) -> None:
+    code, stdout, output = report(synthetic, "--json")
+    assert code == 0, output
+    document = json.loads(stdout)
+    assert set(document) == {"runs"}
+    (run,) = document["runs"]
+    assert set(run) == {"name", "file", "executions", "best"}
+    assert run["name"] == "synthetic" and run["file"] == str(synthetic)
+    assert [set(e) for e in run["executions"]] == [METRIC_KEYS] * 3
+    assert set(run["best"]) == METRIC_KEYS
+
+
+def test_report_json_metrics_come_from_the_signals(synthetic: Path) -> None:
+    code, stdout, output = report(synthetic, "--json")
+    assert code == 0, output
+    run = json.loads(stdout)["runs"][0]
+    assert [e["index"] for e in run["executions"]] == [0, 1, 2]
+    assert run["executions"][0]["max_position_mm"] == 4.0  # not the stored 99
+    assert run["best"]["index"] == 1
+    assert run["best"]["rms_position_mm"] == pytest.approx(math.sqrt(0.125))
+    assert run["best"]["max_orientation_rad"] == pytest.approx(4e-4)
+
+
+def test_report_table_shows_baseline_best_reduction_and_counts(synthetic: Path) -> None:
+    code, stdout, output = report(synthetic)
+    assert code == 0, output
+    text = " ".join(stdout.split())
+    assert "synthetic" in text and "complete" in text
+    assert "3.5355" in text and "0.35355" in text  # RMS position, baseline and best
+    assert "2.0000e-03" in text and "1.0000e-04" in text  # RMS orientation, baseline and best
+    assert "│ 10 │" in text and "│ 20 │" in text  # reduction factors
+    assert "5 / 2" in text  # local divergence: total / at best
+    assert "0.35355*" in text  # best marked in the per-execution table
+
+
+def test_report_shows_a_dash_for_missing_local_divergence(tmp_path: Path) -> None:
+    code, stdout, output = report(write_synthetic(tmp_path / "old.h5", local=False))
+    assert code == 0, output
+    assert "│ – │" in " ".join(stdout.split())
+
+
+def test_plots_of_a_synthetic_run_without_robot_skip_figure_5(
+    synthetic: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "figs"
+    code, stdout, output = report(synthetic, "--plots", out)
+    assert code == 0, output
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [
+        "fig08_rho_synthetic.png",
+        "fig09_rms_position.png",
+        "fig10_rms_orientation.png",
+        "fig11_profiles_synthetic.png",
+        "fig19_best_position.png",
+        "fig20_best_orientation.png",
+    ]
+    assert "Figure 5 skipped" in " ".join(output.split())
+    assert all((out / name).stat().st_size > 10_000 for name in names)
+
+
+# --- error paths ---------------------------------------------------------------------------------
+
+
+def assert_one_line_error(file: Path, *, expected: str) -> None:
+    code, stdout, output = report(file)
+    assert code == 2, output
+    lines = [line for line in output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), output
+    assert str(file) in lines[0] and expected in lines[0], output
+
+
+def test_a_text_file_is_refused_with_exit_code_2(tmp_path: Path) -> None:
+    file = tmp_path / "notes.h5"
+    file.write_text("not a run\n")
+    assert_one_line_error(file, expected="not a readable HDF5 file")
+
+
+def test_an_hdf5_file_that_is_not_a_run_is_refused(tmp_path: Path) -> None:
+    file = tmp_path / "other.h5"
+    with h5py.File(file, "w") as h5:
+        h5.create_dataset("x", data=np.arange(3))
+    assert_one_line_error(file, expected="not an ilccf run")
+
+
+def test_a_missing_file_is_refused(tmp_path: Path) -> None:
+    assert_one_line_error(tmp_path / "nowhere.h5", expected="not found")
+
+
+def test_a_run_missing_a_signal_is_refused(synthetic: Path) -> None:
+    with h5py.File(synthetic, "a") as h5:
+        del h5["executions/1/e_position"]
+    assert_one_line_error(synthetic, expected="has no dataset 'e_position'")
+    with pytest.raises(InputError, match="execution 1 has no dataset"):
+        load_run(synthetic)
+
+
+def test_a_truncated_run_file_is_refused(standard_runs: dict[str, Path], tmp_path: Path) -> None:
+    source = standard_runs["case1_fixed_rho025"]
+    data = source.read_bytes()
+    file = tmp_path / "truncated.h5"
+    file.write_bytes(data[: len(data) // 2])
+    assert_one_line_error(file, expected="truncated")
+
+
+def test_one_bad_file_among_good_ones_fails_before_any_output(
+    synthetic: Path, tmp_path: Path
+) -> None:
+    bad = tmp_path / "bad.h5"
+    bad.write_text("x")
+    out = tmp_path / "figs"
+    code, stdout, output = report(synthetic, bad, "--plots", out)
+    assert code == 2 and stdout == "" and not out.exists()
+
+
+# --- figure helpers ------------------------------------------------------------------------------
+
+
+def test_nice_factor_is_one_two_or_five_times_a_power_of_ten() -> None:
+    assert [nice_factor(x) for x in (0.3, 1.0, 1.9, 4.99, 730.0, 2e4)] == [
+        1.0,
+        1.0,
+        1.0,
+        2.0,
+        500.0,
+        2e4,
+    ]
+
+
+def test_magnified_scales_the_distance_to_the_circle() -> None:
+    center, normal, radius = np.zeros(3), np.array([0.0, 0.0, 1.0]), 1.0
+    P = np.array([[1.1, 0.0, 0.05], [0.0, -0.9, 0.0]])
+    M = magnified(P, center, radius, normal, 10.0)
+    np.testing.assert_allclose(M, [[2.0, 0.0, 0.5], [0.0, -0.0, 0.0]], atol=1e-12)
+
+
+# --- every standard scenario, learnt and reported (CI) -------------------------------------------
+
+
+@pytest.mark.slow
+def test_report_of_every_standard_scenario(standard_runs: dict[str, Path]) -> None:
+    # standard_runs (conftest) learnt every experiment of configs/experiments in one call
+    standard = {path.stem for path in STANDARD}
+    assert standard <= set(standard_runs)
+    files = [file for name, file in standard_runs.items() if name in standard]
+    code, stdout, output = report(*files, "--json")
+    assert code == 0, output
+    document = json.loads(stdout)
+    assert [run["file"] for run in document["runs"]] == [str(f) for f in files]
+    for run in document["runs"]:
+        assert run["executions"][0]["index"] == 0
+        if run["name"] == "case1_paper_design":
+            continue  # shows SPEC F1/F2: may stop before its first learning iteration
+        best = run["best"]
+        assert best is not None and best["index"] >= 1, run["name"]
+        assert best["rms_position_mm"] < run["executions"][0]["rms_position_mm"], run["name"]
+    code, stdout, output = report(*files)
+    assert code == 0, output
+    for name in standard:
+        assert name[:10] in stdout.replace("\n", "")
+
+
+@pytest.mark.slow
+def test_plots_of_real_runs_write_every_figure(
+    standard_runs: dict[str, Path], tmp_path: Path
+) -> None:
+    chosen = [n for n in ("case1_fixed_rho025", "case4_ilccfi") if n in standard_runs]
+    out = tmp_path / "figures"
+    code, stdout, output = report(*(standard_runs[n] for n in chosen), "--plots", out)
+    assert code == 0, output
+    expected = {"fig09_rms_position.png", "fig10_rms_orientation.png"}
+    expected |= {"fig19_best_position.png", "fig20_best_orientation.png"}
+    for name in chosen:
+        expected |= {f"fig05_path3d_{name}.png", f"fig08_rho_{name}.png"}
+        expected |= {f"fig11_profiles_{name}.png"}
+    written = {p.name for p in out.iterdir()}
+    assert written == expected
+    for name in written:
+        assert (out / name).stat().st_size > 20_000, name
+    assert f"wrote {len(expected)} figure(s)" in " ".join(stdout.split())

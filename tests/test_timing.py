@@ -1,0 +1,120 @@
+"""`ilccf check-timing`: the per-sample online work on a real execution, timed against 1 ms."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ilccf_cli.cli import app
+from ilccf_cli.cli._run import _regulator
+from ilccf_cli.config import load_experiment
+from ilccf_cli.report import PARTS, TimingInputs, time_online_work, timing_document
+from ilccf_cli.simulation import build_scenario
+from ilccf_cli.simulation._run import Execution, RunSettings, make_design, run
+
+from .conftest import CONFIGS
+
+runner = CliRunner()
+CASE1 = CONFIGS / "experiments" / "case1_fixed_rho025.toml"
+STAT_KEYS = {"mean_ms", "p50_ms", "p99_ms", "max_ms"}
+
+
+@pytest.fixture(scope="module")
+def timed(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, str]:
+    plot = tmp_path_factory.mktemp("timing") / "fig21.png"
+    result = runner.invoke(
+        app, ["check-timing", str(CASE1), "--json", "--plot", str(plot), "--repeats", "1"]
+    )
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout), plot, result.output
+
+
+def test_json_has_the_specified_keys(timed) -> None:
+    document, _, _ = timed
+    assert set(document) == {
+        "sample_time_ms",
+        "parts",
+        "total",
+        "total_with_servo",
+        "fits_budget",
+    }
+    assert set(document["parts"]) == set(PARTS) == {"eps_J", "regulator", "learning", "servo"}
+    for stats in [*document["parts"].values(), document["total"], document["total_with_servo"]]:
+        assert set(stats) == STAT_KEYS
+
+
+def test_values_are_positive_and_ordered(timed) -> None:
+    document, _, _ = timed
+    assert document["sample_time_ms"] == 1.0
+    for stats in [*document["parts"].values(), document["total"], document["total_with_servo"]]:
+        assert all(v > 0.0 for v in stats.values()), stats
+        assert stats["p50_ms"] <= stats["p99_ms"] <= stats["max_ms"]
+
+
+def test_verdict_is_a_bool_consistent_with_the_p99(timed) -> None:
+    document, _, _ = timed
+    assert isinstance(document["fits_budget"], bool)
+    p99 = document["total_with_servo"]["p99_ms"]
+    assert document["fits_budget"] == (p99 <= document["sample_time_ms"])
+
+
+def test_plot_writes_a_png(timed) -> None:
+    _, plot, output = timed
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert plot.stat().st_size > 20_000
+    assert f"wrote {plot}" in " ".join(output.split())
+
+
+def test_table_and_verdict_line() -> None:
+    result = runner.invoke(app, ["check-timing", str(CASE1), "--repeats", "1"])
+    assert result.exit_code == 0, result.output
+    text = " ".join(result.output.split())
+    for part in ("eps_J", "regulator", "learning", "servo", "total_with_servo"):
+        assert part in text
+    assert "the 1 ms budget: p99 of total_with_servo" in text
+
+
+def test_harness_does_the_real_work_it_learns_the_runs_command() -> None:
+    # The timed online loop (kinematics, contour error, regulator, learner one sample at a time)
+    # must compute the same next command as the simulation's batch path on the same execution.
+    loaded = load_experiment(CASE1)
+    scenario = build_scenario(loaded)
+    design = make_design(loaded.config.learning, scenario)
+    regulator, _ = _regulator(loaded)
+    settings = RunSettings(1, True, "rest", 1, loaded.config.guard)
+    done: list[Execution] = []
+    run(scenario, settings, design, regulator, done.append)
+    e = done[0]
+    path = scenario.path
+    inputs = TimingInputs(
+        scenario.true_robot,
+        scenario.nominal_robot,
+        path.task,
+        design.learner,
+        regulator,
+        e.response.y,
+        e.response.qdot,
+        e.r,
+        scenario.kp,
+        scenario.kd,
+        path.P,
+        path.tangent,
+    )
+    result = time_online_work(inputs, passes=1, warmup=0)
+    assert e.r_next is not None
+    np.testing.assert_allclose(result.r_next, e.r_next, rtol=0.0, atol=1e-12)
+    T = path.samples
+    assert {k: v.shape for k, v in result.samples.items()} == {
+        k: (T,) for k in (*PARTS, "total", "total_with_servo")
+    }
+    document = timing_document(result, scenario.ts)
+    assert document["fits_budget"] == (document["total_with_servo"]["p99_ms"] <= 1.0)
+
+
+def test_a_plot_name_that_is_not_png_is_refused(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["check-timing", str(CASE1), "--plot", str(tmp_path / "x.pdf")])
+    assert result.exit_code == 2 and "expected a .png file name" in result.output
