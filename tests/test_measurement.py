@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.signal import butter, freqz
+from scipy.signal import butter, freqz, lfilter_zi
 
 from ilccf_cli.config import load_experiment
 from ilccf_cli.config._models import MeasurementConfig, NoiseConfig
@@ -14,7 +14,12 @@ from ilccf_cli.simulation._analysis import (
     measurement_floor_mm,
     quantization_floor_mm,
 )
-from ilccf_cli.simulation._measurement import LowPass, build_measurement, encoder_step
+from ilccf_cli.simulation._measurement import (
+    LowPass,
+    build_measurement,
+    butterworth,
+    encoder_step,
+)
 
 from .conftest import CONFIGS
 
@@ -66,6 +71,16 @@ def test_noise_clock_runs_on_across_executions() -> None:
     t = 0.1  # the second execution starts 100 samples later on the run clock
     expected = 1e-6 * (np.sin(2 * np.pi * 55 * t) + np.sin(2 * np.pi * 65 * t))
     assert first[0] == 0.0 and second[0] == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+@pytest.mark.parametrize(("cutoff", "rate"), [(50.0, 1000.0), (50.0, 10000.0), (200.0, 1000.0)])
+def test_butterworth_coefficients_match_scipy(order: int, cutoff: float, rate: float) -> None:
+    b, a = butterworth(cutoff, order, rate)
+    b_ref, a_ref = butter(order, cutoff, fs=rate)
+    np.testing.assert_allclose(b, b_ref, rtol=1e-12)
+    np.testing.assert_allclose(a, a_ref, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(LowPass(cutoff, order, rate, 1).zi, lfilter_zi(b_ref, a_ref))
 
 
 def test_low_pass_has_unit_dc_gain_and_the_butterworth_response() -> None:

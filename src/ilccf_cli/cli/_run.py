@@ -68,8 +68,10 @@ def _datasets(e: Execution) -> dict[str, Any]:
 
 def _summary(name: str, executions: list[Execution]) -> Table:
     table = Table(title=f"{name}: contour errors per execution")
-    for column in ("execution", "RMS pos mm", "max pos mm", "RMS ori rad", "max ori rad", "note"):
+    columns = ("exec", "RMS pos mm", "max pos mm", "RMS ori rad", "max ori rad", "loc. div.")
+    for column in (*columns, "note"):
         table.add_column(column, justify="right" if column != "note" else "left")
+    table.caption = "loc. div.: samples whose position error exceeds twice their own best so far"
     best = min(executions, key=lambda e: e.metrics["rms_position_mm"]) if executions else None
     for e in executions:
         m = e.metrics
@@ -82,10 +84,11 @@ def _summary(name: str, executions: list[Execution]) -> Table:
             note = "[red]guard tripped[/]"
         table.add_row(
             str(e.index),
-            f"{m['rms_position_mm']:.5g}",
-            f"{m['max_position_mm']:.5g}",
-            f"{m['rms_orientation_rad']:.4e}",
-            f"{m['max_orientation_rad']:.4e}",
+            f"{m['rms_position_mm']:.4g}",
+            f"{m['max_position_mm']:.4g}",
+            f"{m['rms_orientation_rad']:.3e}",
+            f"{m['max_orientation_rad']:.3e}",
+            str(int(m["local_divergence_count"])),
             note.strip(),
         )
     return table

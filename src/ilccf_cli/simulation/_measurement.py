@@ -23,7 +23,6 @@ from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import butter, lfilter_zi
 
 from ilccf_cli.config._models import MeasurementConfig
 
@@ -70,6 +69,27 @@ class Noise:
     random_rad: float
 
 
+def butterworth(cutoff_hz: float, order: int, rate_hz: float) -> tuple[FloatArray, FloatArray]:
+    """Digital Butterworth low-pass of order 1 or 2 by the bilinear transform with prewarping.
+
+    Returns the coefficients (b, a) of b(z^-1) / a(z^-1), a[0] = 1 (what ``scipy.signal.butter``
+    gives; written out to keep scipy.signal's import, 0.65 s, out of every command).
+    """
+    if not 0.0 < cutoff_hz < rate_hz / 2.0:
+        raise ValueError(f"cutoff {cutoff_hz} Hz must lie below the Nyquist frequency")
+    K = np.tan(np.pi * cutoff_hz / rate_hz)
+    if order == 1:
+        b0 = K / (1.0 + K)
+        return np.array([b0, b0]), np.array([1.0, (K - 1.0) / (K + 1.0)])
+    if order == 2:
+        norm = 1.0 / (1.0 + np.sqrt(2.0) * K + K * K)
+        b0 = K * K * norm
+        a1 = 2.0 * (K * K - 1.0) * norm
+        a2 = (1.0 - np.sqrt(2.0) * K + K * K) * norm
+        return np.array([b0, 2.0 * b0, b0]), np.array([1.0, a1, a2])
+    raise ValueError(f"filter order must be 1 or 2, found {order}")
+
+
 class LowPass:
     """Causal Butterworth low-pass per joint, direct form II transposed, one call per sample.
 
@@ -82,10 +102,14 @@ class LowPass:
     """
 
     def __init__(self, cutoff_hz: float, order: int, rate_hz: float, m: int) -> None:
-        b, a = butter(order, cutoff_hz, fs=rate_hz)
-        self.b, self.a = b / a[0], a / a[0]
-        self.zi = lfilter_zi(self.b, self.a)  # steady state for a unit input
-        self.z = np.zeros((len(self.b) - 1, m))
+        self.b, self.a = butterworth(cutoff_hz, order, rate_hz)
+        # Steady state for a unit input (the DC gain is one, so the output is one too).
+        n = len(self.b) - 1
+        self.zi = np.empty(n)
+        self.zi[n - 1] = self.b[n] - self.a[n]
+        for i in range(n - 2, -1, -1):
+            self.zi[i] = self.b[i + 1] - self.a[i + 1] + self.zi[i + 1]
+        self.z = np.zeros((n, m))
 
     def reset(self, x0: FloatArray) -> None:
         """Set the state to steady state at the input x0 (m,)."""
