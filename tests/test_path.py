@@ -122,3 +122,24 @@ def test_jacobian_rank_names_dependent_components() -> None:
     J0[0, 3] = 0.0
     with pytest.raises(InputError, match="eps_o2 has zero gradient"):
         jacobian_rank(J0, names)
+
+
+def test_batch_contour_errors_equal_the_per_sample_reference(
+    robot: Robot, paper_path: DesiredPath
+) -> None:
+    rng = np.random.default_rng(6)
+    q = paper_path.q[::50] + rng.normal(scale=1e-3, size=paper_path.q[::50].shape)
+    Pd, t = paper_path.P[::50], paper_path.tangent[::50]
+    for tangential in (False, True):
+        batch_eps, batch_J = contour_errors(
+            robot, paper_path.task, q, Pd if tangential else None, t if tangential else None
+        )
+        for k, qk in enumerate(q):
+            eps, J = paper_path.task.error(
+                robot.kinematics(qk),
+                qk,
+                Pd[k] if tangential else None,
+                t[k] if tangential else None,
+            )
+            np.testing.assert_allclose(batch_eps[k], eps, rtol=1e-13, atol=1e-16)
+            np.testing.assert_allclose(batch_J[k], J, rtol=1e-12, atol=1e-15)

@@ -143,16 +143,59 @@ def contour_errors(
     tangent: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Batch of :meth:`ContourTask.error`: q (N, m) -> eps (N, p), J (N, p, m)."""
-    results = [
-        task.error(
-            robot.kinematics(qk),
-            qk,
-            None if Pd is None else Pd[k],
-            None if tangent is None else tangent[k],
-        )
-        for k, qk in enumerate(q)
-    ]
-    return np.array([r[0] for r in results]), np.array([r[1] for r in results])
+    P, R, J6 = robot.kinematics_batch(q)
+    return contour_errors_from_poses(task, q, P, R, J6, Pd, tangent)
+
+
+def contour_errors_from_poses(
+    task: ContourTask,
+    q: FloatArray,
+    P: FloatArray,
+    R: FloatArray,
+    J6: FloatArray,
+    Pd: FloatArray | None = None,
+    tangent: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Vectorised :meth:`ContourTask.error` over N samples whose kinematics are known.
+
+    Parameters
+    ----------
+    task : ContourTask
+        The constraints.
+    q : ndarray, shape (N, m)
+        Joint positions, rad.
+    P, R, J6 : ndarray, shapes (N, 3), (N, 3, 3), (N, 6, m)
+        Tool positions (m), orientations and base-frame Jacobians (:meth:`Robot.kinematics_batch`).
+    Pd, tangent : ndarray, shape (N, 3), optional
+        Desired points (m) and unit tangents; with both, eps_t is appended (p = 6).
+
+    Returns
+    -------
+    eps : ndarray, shape (N, p)
+    J : ndarray, shape (N, p, m)
+    """
+    c = task.circle
+    N, m = q.shape
+    tangential = Pd is not None and tangent is not None
+    p = 6 if tangential else 5
+    d = P - c.center
+    O = R[:, :, 2]
+    Jv, Jw = J6[:, :3, :], J6[:, 3:, :]
+    eps = np.empty((N, p))
+    J = np.zeros((N, p, m))
+    eps[:, 0] = np.einsum("ti,ti->t", d, d) - c.radius**2
+    J[:, 0] = 2.0 * np.einsum("ti,tij->tj", d, Jv)
+    eps[:, 1] = d @ c.normal
+    J[:, 1] = np.einsum("i,tij->tj", c.normal, Jv)
+    for row, u in ((2, task.u1), (3, task.u2)):
+        eps[:, row] = O @ u
+        J[:, row] = np.einsum("ti,tij->tj", np.cross(O, u), Jw)  # d(u.O) = (O x u).omega
+    eps[:, 4] = q[:, task.q6_index] - task.q6
+    J[:, 4, task.q6_index] = 1.0
+    if Pd is not None and tangent is not None:
+        eps[:, 5] = np.einsum("ti,ti->t", tangent, P - Pd)
+        J[:, 5] = np.einsum("ti,tij->tj", tangent, Jv)
+    return eps, J
 
 
 def position_contour_error(circle: Circle, P: FloatArray) -> FloatArray:

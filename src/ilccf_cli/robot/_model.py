@@ -83,6 +83,24 @@ class Robot:
         placement = self.data.oMf[self.tool_id]
         return Kinematics(placement.translation.copy(), placement.rotation.copy(), J)
 
+    def kinematics_batch(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Tool positions P (N, 3), orientations R (N, 3, 3) and Jacobians J (N, 6, m) at q (N, m).
+
+        The same quantities as :meth:`kinematics`, one configuration after the other, gathered
+        into arrays for vectorised use.
+        """
+        N = len(q)
+        P = np.empty((N, 3))
+        R = np.empty((N, 3, 3))
+        J = np.empty((N, 6, self.m))
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for k in range(N):
+            J[k] = pin.computeFrameJacobian(self.model, self.data, q[k], self.tool_id, frame)
+            placement = self.data.oMf[self.tool_id]
+            P[k] = placement.translation
+            R[k] = placement.rotation
+        return P, R, J
+
     # --- dynamics -------------------------------------------------------------------------------
     def rnea(self, q: FloatArray, v: FloatArray, a: FloatArray) -> FloatArray:
         """Inverse dynamics M(q) a + C(q, v) + G(q), N m."""

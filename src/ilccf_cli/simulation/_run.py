@@ -33,7 +33,11 @@ from ilccf_cli.learning import (
     surrogate_loop,
     zoh_loop,
 )
-from ilccf_cli.path import orientation_contour_error, position_contour_error
+from ilccf_cli.path import (
+    contour_errors_from_poses,
+    orientation_contour_error,
+    position_contour_error,
+)
 from ilccf_cli.simulation._analysis import local_divergence
 from ilccf_cli.simulation._measurement import IdealMeasurement, Measurement
 from ilccf_cli.simulation._plant import Plant, PlantResponse
@@ -138,20 +142,13 @@ def _measured_errors(
     """
     path = scenario.path
     robot, task = scenario.true_robot, path.task
-    T = len(y) - 1
-    p = 6 if tangential else 5
-    eps = np.empty((T, p))
-    J = np.empty((T, p, robot.m))
-    P = np.empty((T, 3))
-    O = np.empty((T, 3))
-    for k in range(T):
-        q = y[k + 1]
-        kin = robot.kinematics(q)
-        if tangential:
-            eps[k], J[k] = task.error(kin, q, path.P[k + 1], path.tangent[k + 1])
-        else:
-            eps[k], J[k] = task.error(kin, q)
-        P[k], O[k] = kin.P, kin.R[:, 2]
+    yk = y[1:]
+    P, R, J6 = robot.kinematics_batch(yk)
+    if tangential:
+        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], path.tangent[1:])
+    else:
+        eps, J = contour_errors_from_poses(task, yk, P, R, J6)
+    O = R[:, :, 2]
     e_position = 1e3 * position_contour_error(task.circle, P)
     return eps, J, e_position, orientation_contour_error(task.tool_axis, O)
 
