@@ -42,6 +42,7 @@ def test_learn_runs_every_standard_scenario_in_one_call(runs) -> None:
     code, output, _ = runs["_call"]
     # The paper's design diverges (F1, F2): the call as a whole exits 3, every run file is kept.
     assert code == 3 and "case1_paper_design: diverged" in " ".join(output.split())
+    assert read_run(runs["case1_paper_design"][2]).attrs["status"] == "diverged"
 
 
 def rms(file: Path) -> list[float]:
@@ -86,15 +87,74 @@ def test_case2_is_slow_at_least_three_times_case1_best(runs) -> None:
     assert case2[-1] < case2[0]  # still converging, slowly
 
 
-def test_paper_design_trips_the_guard_or_ends_worse(runs) -> None:
-    code, output, file = runs["case1_paper_design"]
-    errors = rms(file)
-    if code == 3:
-        assert "diverged" in output
-        assert read_run(file).attrs["status"] == "diverged"
-    else:
-        assert code == 0 and errors[-1] > errors[0]
-    assert len(errors) >= 1  # every completed execution stays readable
+def test_paper_design_trips_the_guard_and_keeps_the_baseline(tmp_path: Path) -> None:
+    # SPEC F1 + F2 on the robot: the first learnt command drives joint_2 out of its limits.
+    out = tmp_path / "paper.h5"
+    code, output = learn("case1_paper_design", out)
+    assert code == 3, output
+    text = " ".join(output.split())
+    assert "case1_paper_design: diverged: execution 1: joint_2 left its limits" in text
+    run = read_run(out)
+    assert run.attrs["status"] == "diverged" and "joint_2" in run.attrs["message"]
+    assert [e.index for e in run.executions] == [0]  # the completed baseline stays readable
+    assert run.executions[0].signal("e_position").shape == (1792,)
+
+
+def test_contour_error_guard_stops_the_run_with_exit_code_3(tmp_path: Path) -> None:
+    exp = tmp_path / "guarded.toml"
+    text = (EXPERIMENTS / "case1_fixed_rho025.toml").read_text().replace('"../', f'"{CONFIGS}/')
+    exp.write_text(text + "\n[guard]\nmax_position_error_mm = 5.0\n")
+    out = tmp_path / "guarded.h5"
+    result = runner.invoke(app, ["learn", str(exp), "-o", str(out)])
+    assert result.exit_code == 3
+    assert "position contour error 10.47 mm at sample" in " ".join(result.output.split())
+    run = read_run(out)
+    assert run.attrs["status"] == "diverged"
+    assert "exceeds the guard 5 mm" in run.executions[0].attrs["diverged"]
+
+
+def test_interrupted_run_keeps_every_completed_execution(tmp_path: Path, monkeypatch) -> None:
+    import ilccf_cli.cli._run as cli_run
+
+    real_run = cli_run.run
+
+    def interrupt_after_two(scenario, settings, design, regulator, on_execution, *args):
+        def store_then_stop(execution):
+            on_execution(execution)
+            if execution.index == 1:
+                raise KeyboardInterrupt
+
+        return real_run(scenario, settings, design, regulator, store_then_stop, *args)
+
+    monkeypatch.setattr(cli_run, "run", interrupt_after_two)
+    out = tmp_path / "stopped.h5"
+    code, output = learn("case1_fixed_rho025", out)
+    assert code != 0
+    run = read_run(out)
+    assert run.attrs["status"] == "interrupted"
+    assert [e.index for e in run.executions] == [0, 1]
+    np.testing.assert_array_equal(run.executions[1].signal("r"), run.executions[0].signal("r_next"))
+
+
+def test_a_bad_experiment_among_good_ones_stops_before_any_run(tmp_path: Path) -> None:
+    configs = tmp_path / "configs"
+    shutil.copytree(CONFIGS, configs)
+    table = configs / "fuzzy/position.txt"
+    table.write_text(table.read_text().replace("VL              | M ", "VL              | MX"))
+    out = tmp_path / "runs"
+    result = runner.invoke(
+        app,
+        [
+            "learn",
+            str(configs / "experiments/case1_fixed_rho025.toml"),
+            str(configs / "experiments/case4_ilccfi.toml"),
+            "-d",
+            str(out),
+        ],
+    )
+    text = " ".join(result.output.split())
+    assert result.exit_code == 2 and "position.txt:" in text and "'MX'" in text, text
+    assert not out.exists() or not list(out.iterdir())  # Case 1 did not run either
 
 
 def test_run_file_layout(runs) -> None:

@@ -138,3 +138,49 @@ def test_debug_flag_shows_the_traceback(configs: Path) -> None:
     result = runner.invoke(app, ["--debug", "validate", str(configs / CASE1)])
     assert result.exit_code != 0 and result.exception is not None
     assert "gripper" in str(result.exception)
+
+
+def test_unreadable_config_file_is_named(configs: Path) -> None:
+    (configs / "robots/ra610.toml").write_bytes(b'urdf = "\xff\xfe"\n')
+    code, out = run_validate(configs)
+    assert code == 2 and "ra610.toml: cannot read TOML file" in out, out
+
+
+def test_missing_section_names_the_field_without_a_wrong_line(configs: Path) -> None:
+    exp = configs / CASE1
+    text = exp.read_text()
+    start, end = text.index("[learning]"), text.index("[regulator]")
+    exp.write_text(text[:start] + text[end:])
+    code, out = run_validate(configs)
+    assert code == 2
+    assert re.search(r"case1_fixed_rho025\.toml: field 'learning': required key is missing", out)
+
+
+def test_missing_regulator_file_names_the_experiment_field(configs: Path) -> None:
+    exp = configs / "experiments/case4_ilccfi.toml"
+    exp.write_text(exp.read_text().replace("ilccfi_paper.toml", "nope.toml"))
+    result = runner.invoke(app, ["validate", str(exp)])
+    out = " ".join(result.output.split())
+    assert result.exit_code == 2
+    assert "case4_ilccfi.toml:" in out and "field 'regulator.file'" in out and "nope.toml" in out
+
+
+def test_bad_rule_table_is_found_by_validate(configs: Path) -> None:
+    table = configs / "fuzzy/q6.txt"
+    table.write_text(table.read_text().replace("| VL", "| XL", 1))
+    result = runner.invoke(app, ["validate", str(configs / "experiments/case4_ilccfi.toml")])
+    out = " ".join(result.output.split())
+    assert result.exit_code == 2 and "q6.txt:" in out and "'XL'" in out, out
+
+
+def test_filter_cutoff_above_nyquist_is_refused(configs: Path) -> None:
+    edit(configs / CASE1, "cutoff_hz = 50.0", "cutoff_hz = 600.0")
+    code, out = run_validate(configs)
+    assert code == 2
+    assert "field 'measurement.filter.cutoff_hz': expected a cutoff below the Nyquist" in out
+
+
+def test_output_that_is_a_directory_is_refused_before_running(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["learn", str(CONFIGS / CASE1), "-o", str(tmp_path)])
+    assert result.exit_code == 2
+    assert "expected a run file name, found a directory" in " ".join(result.output.split())

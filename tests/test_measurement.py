@@ -119,7 +119,7 @@ def test_velocity_by_difference_of_the_servo_reading() -> None:
 def test_measurement_floor_matches_the_closed_form_for_quantization(scenario: Scenario) -> None:
     numeric = measurement_floor_mm(MeasurementConfig(learning=["quantization"]), scenario, 0)
     closed = quantization_floor_mm(17, 1.0, scenario)
-    assert numeric == pytest.approx(closed, rel=0.1)
+    assert numeric == pytest.approx(closed, rel=0.02)
     assert 0.01 < closed < 0.05  # tens of micrometres at the tool for a 17-bit encoder
     assert measurement_floor_mm(MeasurementConfig(), scenario, 0) == 0.0
 
@@ -148,3 +148,12 @@ def test_f4_learning_through_the_50hz_filter_amplifies_content_above_its_cutoff(
     factor = np.abs(1.0 - (1.0 - rho) * h)
     assert factor[0] < 0.5  # slow content is learnt
     assert factor[1] > 1.0 and factor[2] > 1.15 and factor[3] > 1.1  # fast content grows
+
+
+def test_universe_floor_is_four_encoder_counts_of_each_component(scenario: Scenario) -> None:
+    from ilccf_cli.simulation._analysis import universe_floor
+
+    floor = universe_floor(MeasurementConfig(learning=["quantization"]), scenario)
+    assert floor[4] == pytest.approx(4 * STEP)  # eps_q6 = q6 - q6_d: one count is one step
+    assert np.all(floor > 0.0) and np.all(floor < 1e-3)
+    np.testing.assert_array_equal(universe_floor(MeasurementConfig(), scenario), 1e-9)

@@ -67,7 +67,8 @@ def test_noisy_cases_stay_bounded_and_above_the_measurement_floor(standard_runs)
         floor = run.attrs["measurement_floor_mm"]
         assert 0.001 < floor < 0.05
         assert rms.min() >= floor  # the measurement cannot show less than its own floor
-        assert groups[-1].attrs["local_divergence_count"] >= 0
+        local = groups[-1]["local_divergence"][()]
+        assert groups[-1].attrs["local_divergence_count"] == int(local.sum())
 
 
 def test_same_config_and_seed_give_bit_identical_noisy_runs(standard_runs, tmp_path: Path) -> None:

@@ -10,11 +10,10 @@ import pytest
 from typer.testing import CliRunner
 
 from ilccf_cli.cli import app
-from ilccf_cli.cli._run import _regulator
+from ilccf_cli.cli._prepare import prepare
 from ilccf_cli.config import load_experiment
 from ilccf_cli.report import PARTS, TimingInputs, time_online_work, timing_document
-from ilccf_cli.simulation import build_scenario
-from ilccf_cli.simulation._run import Execution, RunSettings, make_design, run
+from ilccf_cli.simulation._run import Execution, run
 
 from .conftest import CONFIGS
 
@@ -81,13 +80,10 @@ def test_table_and_verdict_line() -> None:
 def test_harness_does_the_real_work_it_learns_the_runs_command() -> None:
     # The timed online loop (kinematics, contour error, regulator, learner one sample at a time)
     # must compute the same next command as the simulation's batch path on the same execution.
-    loaded = load_experiment(CASE1)
-    scenario = build_scenario(loaded)
-    design = make_design(loaded.config.learning, scenario)
-    regulator, _ = _regulator(loaded)
-    settings = RunSettings(1, True, "rest", 1, loaded.config.guard)
+    prepared = prepare(load_experiment(CASE1))
+    scenario, design, regulator = prepared.scenario, prepared.design, prepared.regulator
     done: list[Execution] = []
-    run(scenario, settings, design, regulator, done.append)
+    run(scenario, prepared.settings(1, True), design, regulator, done.append)
     e = done[0]
     path = scenario.path
     inputs = TimingInputs(

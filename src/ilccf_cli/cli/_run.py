@@ -12,15 +12,11 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, handle_errors, report_error
-from ilccf_cli.config import LoadedExperiment, load_experiment, resolve
-from ilccf_cli.config._fuzzy import load_regulator
+from ilccf_cli.cli._prepare import Prepared, prepare
+from ilccf_cli.config import LoadedExperiment, load_experiment
 from ilccf_cli.errors import DivergenceError, InputError
-from ilccf_cli.fuzzy import FixedRegulator, Regulator
-from ilccf_cli.simulation import build_scenario
-from ilccf_cli.simulation._analysis import measurement_floor_mm
-from ilccf_cli.simulation._measurement import build_measurement
-from ilccf_cli.simulation._run import Execution, RunSettings, make_design, run
-from ilccf_cli.storage import RunWriter
+from ilccf_cli.simulation._run import Execution, run
+from ilccf_cli.storage import RunWriter, check_writable
 
 ExperimentsArg = Annotated[
     list[Path], typer.Argument(help="Experiment TOML file(s).", show_default=False)
@@ -32,16 +28,6 @@ OutputOpt = Annotated[
 OutputDirOpt = Annotated[
     Path, typer.Option("--output-dir", "-d", help="Folder of the run files <name>.h5.")
 ]
-
-
-def _regulator(loaded: LoadedExperiment) -> tuple[Regulator, bool]:
-    """The experiment's regulator and whether its universes come from the baseline execution."""
-    ref = loaded.config.regulator
-    if ref.kind == "fixed":
-        return FixedRegulator(ref.rho), False
-    regulator = load_regulator(resolve(loaded.file, ref.file))
-    from_baseline = ref.universes == "baseline" or regulator.universes is None
-    return regulator, from_baseline
 
 
 def _datasets(e: Execution) -> dict[str, Any]:
@@ -68,52 +54,45 @@ def _datasets(e: Execution) -> dict[str, Any]:
 
 def _summary(name: str, executions: list[Execution]) -> Table:
     table = Table(title=f"{name}: contour errors per execution")
-    columns = ("exec", "RMS pos mm", "max pos mm", "RMS ori rad", "max ori rad", "loc. div.")
+    columns = ["exec", "RMS pos mm", "max pos mm", "RMS ori rad", "max ori rad", "loc. div."]
+    sugeno = any(e.fallback is not None and e.fallback.any() for e in executions)
+    if sugeno:
+        columns.append("fallback")
     for column in (*columns, "note"):
         table.add_column(column, justify="right" if column != "note" else "left")
     table.caption = "loc. div.: samples whose position error exceeds twice their own best so far"
-    best = min(executions, key=lambda e: e.metrics["rms_position_mm"]) if executions else None
+    if sugeno:
+        table.caption += "; fallback: samples where no Sugeno rule fired"
+    learning = [e for e in executions if e.index > 0]
+    best = min(learning, key=lambda e: e.metrics["rms_position_mm"]) if learning else None
     for e in executions:
         m = e.metrics
-        note = "baseline" if e.index == 0 else ""
-        if e is best and e.index:
-            note = "best"
-        if e.fallback is not None and e.fallback.any():
-            note += f" {int(e.fallback.sum())} fallback"
+        note = "baseline" if e.index == 0 else ("best" if e is best else "")
         if e.diverged:
             note = "[red]guard tripped[/]"
-        table.add_row(
+        cells = [
             str(e.index),
             f"{m['rms_position_mm']:.4g}",
             f"{m['max_position_mm']:.4g}",
             f"{m['rms_orientation_rad']:.3e}",
             f"{m['max_orientation_rad']:.3e}",
             str(int(m["local_divergence_count"])),
-            note.strip(),
-        )
+        ]
+        if sugeno:
+            cells.append(str(int(e.fallback.sum())) if e.fallback is not None else "–")
+        table.add_row(*cells, note)
     return table
 
 
-def _run_one(loaded: LoadedExperiment, output: Path, learn: bool, executions: int) -> int:
+def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> int:
     """Run one experiment into ``output``; return its exit code (0, or 3 on divergence)."""
+    loaded, scenario = prepared.loaded, prepared.scenario
     config = loaded.config
-    scenario = build_scenario(loaded)
-    regulator, from_baseline = _regulator(loaded) if learn else (None, False)
-    design = make_design(config.learning, scenario) if learn else None
-    floor = measurement_floor_mm(config.measurement, scenario, config.seed)
-    settings = RunSettings(
-        executions=executions,
-        learn=learn,
-        start=config.learning.start,
-        substeps=config.simulation.substeps,
-        guard=config.guard,
-        universes_from_baseline=from_baseline,
-        local_divergence_factor=config.analysis.local_divergence_factor,
-        floor_mm=max(config.analysis.floor_mm, floor),
-    )
-    measurement = build_measurement(
-        config.measurement, scenario.true_robot.m, scenario.ts, scenario.servo_ticks, config.seed
-    )
+    design = prepared.design if learn else None
+    regulator = prepared.regulator if learn else None
+    settings = prepared.settings(executions, learn)
+    measurement = prepared.measurement()
+    floor = prepared.floor_mm
     path = scenario.path
     task = path.task
     attrs = {
@@ -197,20 +176,21 @@ def _run_one(loaded: LoadedExperiment, output: Path, learn: bool, executions: in
             run(scenario, settings, design, regulator, on_execution, measurement, on_sample)
     except DivergenceError as exc:
         message = f"{config.name}: diverged: {exc}"
-        writer.finish("diverged", message)
+        kept = writer.finish("diverged", message)
         console.print(_summary(config.name, done))
-        console.print(f"kept {len(done)} execution(s) in {output}")
+        console.print(f"kept {len(done)} execution(s) in {output}" if kept else "no file written")
         report_error(message, exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt:
-        writer.finish("interrupted", "interrupted by the user")
-        console.print(f"interrupted: kept {len(done)} execution(s) in {output}")
+        kept = writer.finish("interrupted", "interrupted by the user")
+        console.print(
+            f"interrupted: kept {len(done)} execution(s) in {output}"
+            if kept
+            else "interrupted: no execution completed, no file written"
+        )
         raise
     except BaseException:
-        if writer.count:
-            writer.finish("failed", "stopped by an error")
-        else:
-            writer.discard()
+        writer.finish("failed", "stopped by an error")
         raise
     writer.finish("complete")
     console.print(_summary(config.name, done))
@@ -232,11 +212,17 @@ def _outputs(loaded: list[LoadedExperiment], output: Path | None, folder: Path) 
 def _run_all(
     experiments: list[Path], output: Path | None, folder: Path, learn: bool, count: int | None
 ) -> None:
-    loaded = [load_experiment(file) for file in experiments]  # every config checked first
+    loaded = [load_experiment(file) for file in experiments]
     outputs = _outputs(loaded, output, folder)
+    for out in outputs:
+        check_writable(out)
+    # Every experiment is prepared (robot, path, regulator, tables, measurement) before the first
+    # one runs, so that a bad file among several is found at once.
+    prepared = [prepare(item) for item in loaded]
     code = 0
-    for item, out in zip(loaded, outputs, strict=True):
-        executions = count if count is not None else item.config.learning.iterations + 1
+    for item, out in zip(prepared, outputs, strict=True):
+        config = item.loaded.config
+        executions = count if count is not None else config.learning.iterations + 1
         code = max(code, _run_one(item, out, learn, executions))
     if code:
         raise typer.Exit(code)

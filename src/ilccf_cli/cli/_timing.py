@@ -10,7 +10,7 @@ import typer
 from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, err_console, handle_errors
-from ilccf_cli.cli._run import _regulator
+from ilccf_cli.cli._prepare import prepare
 from ilccf_cli.config import load_experiment
 from ilccf_cli.errors import InputError
 from ilccf_cli.report import (
@@ -20,9 +20,8 @@ from ilccf_cli.report import (
     timing_document,
     timing_figure,
 )
-from ilccf_cli.simulation import build_scenario
-from ilccf_cli.simulation._measurement import build_measurement
-from ilccf_cli.simulation._run import Execution, RunSettings, make_design, run
+from ilccf_cli.simulation._run import Execution, run
+from ilccf_cli.storage import check_writable
 
 ExperimentArg = Annotated[Path, typer.Argument(help="Experiment TOML file.", show_default=False)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document.")]
@@ -92,27 +91,18 @@ def check_timing(
     """Time the per-sample online work against the sample time (see ``_HELP``)."""
     if plot is not None and plot.suffix.lower() != ".png":
         raise InputError(f"--plot {plot}: expected a .png file name")
-    loaded = load_experiment(experiment)
-    config = loaded.config
-    scenario = build_scenario(loaded)
-    design = make_design(config.learning, scenario)
-    regulator, from_baseline = _regulator(loaded)
+    if plot is not None:
+        check_writable(plot)
+    prepared = prepare(load_experiment(experiment))
+    config, scenario = prepared.loaded.config, prepared.scenario
+    design, regulator = prepared.design, prepared.regulator
     say = err_console if json_output else console
     T = scenario.path.samples
     say.print(f"{config.name}: simulating a baseline execution of {T} samples…")
-    settings = RunSettings(
-        executions=1,
-        learn=True,
-        start=config.learning.start,
-        substeps=config.simulation.substeps,
-        guard=config.guard,
-        universes_from_baseline=from_baseline,
-    )
-    measurement = build_measurement(
-        config.measurement, scenario.true_robot.m, scenario.ts, scenario.servo_ticks, config.seed
-    )
     done: list[Execution] = []
-    run(scenario, settings, design, regulator, done.append, measurement)
+    run(
+        scenario, prepared.settings(1, True), design, regulator, done.append, prepared.measurement()
+    )
     baseline = done[0]
     if baseline.universes is not None:  # set from the baseline, as `learn` does
         regulator = regulator.with_universes(baseline.universes)

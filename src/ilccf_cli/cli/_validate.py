@@ -12,6 +12,7 @@ import typer
 from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, handle_errors
+from ilccf_cli.cli._prepare import prepare
 from ilccf_cli.config import ExperimentConfig, load_experiment
 from ilccf_cli.learning import (
     discrete_zeros,
@@ -20,7 +21,6 @@ from ilccf_cli.learning import (
     surrogate_loop,
     zoh_loop,
 )
-from ilccf_cli.simulation import build_scenario
 
 ExperimentArg = Annotated[
     Path, typer.Argument(help="Experiment TOML (configs/experiments/...).", show_default=False)
@@ -32,7 +32,8 @@ ExperimentArg = Annotated[
 def validate(experiment: ExperimentArg) -> None:
     """Load an experiment and everything it references, build the path and print a summary."""
     loaded = load_experiment(experiment)
-    scenario = build_scenario(loaded)
+    prepared = prepare(loaded)  # everything `learn` would check, regulator and tables included
+    scenario = prepared.scenario
     robot, path = scenario.true_robot, scenario.path
     ts = scenario.ts
     wn, zeta = natural_frequency_damping(scenario.kp, scenario.kd)
@@ -91,10 +92,10 @@ def validate(experiment: ExperimentArg) -> None:
     summary.add_row("servo", f"{scenario.servo_ticks} tick(s) per sample", "")
     console.print(summary)
     learning = loaded.config.learning
-    reg = loaded.config.regulator
     console.print(
         f"learning: design [bold]{learning.design}[/], {learning.iterations} iterations, "
-        f"start {learning.start}; regulator [bold]{reg.kind}[/]"
+        f"start {learning.start}; regulator [bold]{prepared.regulator.kind}[/]"
+        + (" (universes from the baseline)" if prepared.universes_from_baseline else "")
     )
     console.print("[green]valid[/]")
 

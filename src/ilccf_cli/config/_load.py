@@ -64,7 +64,11 @@ def load_experiment(file: Path) -> LoadedExperiment:
 
     if config.regulator.kind == "fuzzy":
         regulator_file = resolve(file, config.regulator.file)
-        texts[str(regulator_file)] = read_text(regulator_file, "regulator file")
+        if not regulator_file.is_file():
+            line = locate(text, ("regulator", "file"))
+            raise InputError(
+                f"{file}:{line}: field 'regulator.file': regulator file {regulator_file} not found"
+            )
     return LoadedExperiment(file, config, robot_file, robot, path_file, path, urdf_file, texts)
 
 

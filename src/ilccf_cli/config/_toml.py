@@ -72,6 +72,18 @@ def locate(text: str, loc: tuple[int | str, ...]) -> int | None:
     return fallback
 
 
+def locate_table(text: str, tables: tuple[str, ...]) -> int | None:
+    """The 1-based line of the ``[a.b]`` header for ``tables`` = ("a", "b"); None at top level."""
+    if not tables:
+        return None
+    wanted = ".".join(tables)
+    for number, line in enumerate(text.splitlines(), start=1):
+        m = re.match(r"^\s*\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?$", line)
+        if m and m.group(1).replace(" ", "") == wanted:
+            return number
+    return None
+
+
 def _describe(error: Any) -> str:
     kind = error["type"]
     if kind == "extra_forbidden":
@@ -113,7 +125,11 @@ def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
         loc = tuple(first["loc"])
         clean = _data_path(data, loc, missing=first["type"] == "missing")
         field = ".".join(str(k) for k in clean) or "(top level)"
-        line = locate(text, clean)
+        if first["type"] == "missing":
+            # The key is not in the file: point at its table's header, if the table is there.
+            line = locate_table(text, tuple(str(k) for k in clean[:-1] if isinstance(k, str)))
+        else:
+            line = locate(text, clean)
         where = f"{path}:{line}" if line else str(path)
         message = _describe(first)
         if first["type"] == "extra_forbidden":

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli.config._models import MeasurementConfig
-from ilccf_cli.path import position_contour_error
+from ilccf_cli.path import contour_errors_from_poses, position_contour_error
 from ilccf_cli.simulation._measurement import build_measurement, encoder_step
 from ilccf_cli.simulation._scenario import Scenario
 
@@ -61,3 +61,21 @@ def local_divergence(
     if best_so_far_mm is None:
         return np.zeros(len(e_position_mm), dtype=bool)
     return (e_position_mm > factor * best_so_far_mm) & (e_position_mm > floor_mm)
+
+
+def universe_floor(config: MeasurementConfig, scenario: Scenario) -> FloatArray:
+    """Smallest universe (5,) taken from a baseline execution, in each component's unit.
+
+    A component can read exactly zero in the baseline (q6 behind a 17-bit encoder does not move by
+    half a count). Its universe must still let one encoder count of that component be a small
+    error: the floor is four resolutions, 4 Delta max_k max_j |J_ij(k)| along the path, so a single
+    count lands at most on S. Without quantization in the learning measurement: 1e-9.
+    """
+    if "quantization" not in config.learning:
+        return np.full(5, 1e-9)
+    q = config.quantization
+    delta = encoder_step(q.bits_per_revolution, q.gear_ratio)
+    path, robot = scenario.path, scenario.true_robot
+    P, R, J6 = robot.kinematics_batch(path.q)
+    _, J = contour_errors_from_poses(path.task, path.q, P, R, J6)
+    return 4.0 * delta * np.max(np.abs(J), axis=(0, 2))

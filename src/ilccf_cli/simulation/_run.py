@@ -44,9 +44,6 @@ from ilccf_cli.simulation._plant import Plant, PlantResponse
 from ilccf_cli.simulation._scenario import Scenario
 
 FloatArray = NDArray[np.float64]
-#: Smallest universe taken from a baseline execution (in the component's unit): a component whose
-#: measured error is exactly zero there (q6 behind a 17-bit encoder, say) still needs a universe.
-UNIVERSE_FLOOR = 1e-9
 LearningDesign = PaperDesign | RobustDesign | UntruncatedDesign
 
 
@@ -165,6 +162,7 @@ class RunSettings:
     universes_from_baseline: bool = False
     local_divergence_factor: float = 2.0
     floor_mm: float = 1e-3
+    universe_floor: FloatArray = field(default_factory=lambda: np.full(5, 1e-9))
 
 
 def run(
@@ -254,7 +252,7 @@ def run(
         if settings.learn and design is not None and regulator is not None:
             if j == 0 and settings.universes_from_baseline:
                 observed = np.max(np.abs(eps[:, :5]), axis=0)
-                regulator = regulator.with_universes(np.maximum(observed, UNIVERSE_FLOOR))
+                regulator = regulator.with_universes(np.maximum(observed, settings.universe_floor))
                 execution.universes = regulator.universes
             out = regulator.evaluate(eps[:, :5])
             theta = out.theta

@@ -7,6 +7,7 @@ from ilccf_cli.storage._hdf5 import (
     RunWriter,
     StoredExecution,
     StoredRun,
+    check_writable,
     read_run,
 )
 
@@ -15,6 +16,7 @@ __all__ = [
     "FORMAT",
     "METRICS",
     "RunWriter",
+    "check_writable",
     "StoredExecution",
     "StoredRun",
     "read_run",

@@ -14,6 +14,7 @@ Layout (also in the README)::
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -50,19 +51,37 @@ DATASETS: dict[str, tuple[str, str]] = {
 METRICS = ("rms_position_mm", "max_position_mm", "rms_orientation_rad", "max_orientation_rad")
 
 
-class RunWriter:
-    """Create a run file and add executions to it; usable as a context manager.
+def check_writable(file: Path) -> None:
+    """Raise InputError unless a run file can be created at ``file`` (checked before any work)."""
+    if file.is_dir():
+        raise InputError(f"{file}: expected a run file name, found a directory")
+    parent = file.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{file}: cannot create its folder ({exc.strerror})") from None
+    if not os.access(parent, os.W_OK):
+        raise InputError(f"{file}: folder {parent} is not writable")
 
-    The file is created when the writer is opened; each :meth:`add` writes one execution group and
+
+class RunWriter:
+    """Create a run file and add executions to it.
+
+    The run is written to a hidden temporary file beside ``file``, which replaces ``file`` when the
+    first execution has been written: an existing run of the same name survives a run that fails
+    before that, and no empty file is left. Each :meth:`add` writes one execution group and
     flushes, so a run that stops early leaves every completed execution readable. :meth:`finish`
-    records the final status. If no execution was written when the writer closes because of an
-    error, the file is removed (no partial output).
+    records the final status (or removes the file if no execution was written).
     """
 
     def __init__(self, file: Path, attrs: dict[str, Any], path_group: dict[str, Any]) -> None:
+        check_writable(file)
         self.file = file
-        file.parent.mkdir(parents=True, exist_ok=True)
-        self._h5 = h5py.File(file, "w")
+        self._tmp = file.with_name(f".{file.name}.{os.getpid()}.part")
+        try:
+            self._h5 = h5py.File(self._tmp, "w")
+        except OSError as exc:
+            raise InputError(f"{file}: cannot create the run file ({exc})") from None
         for key, value in attrs.items():
             self._h5.attrs[key] = value
         self._h5.attrs["format"] = FORMAT
@@ -91,21 +110,31 @@ class RunWriter:
             group.attrs[key] = value
         self._h5.flush()
         self.count += 1
+        if self.count == 1:
+            os.replace(self._tmp, self.file)  # the open file keeps being written under its name
 
     def set_root(self, key: str, value: Any) -> None:
         """Set a root attribute (for values known only once the run has started)."""
         self._h5.attrs[key] = value
 
-    def finish(self, status: str, message: str = "") -> None:
-        """Record the run's final status and close the file."""
+    def finish(self, status: str, message: str = "") -> bool:
+        """Record the run's final status and close the file; return whether a file was kept.
+
+        A run without any completed execution leaves no file (and an earlier run of the same name
+        stays as it was).
+        """
+        if not self.count:
+            self.discard()
+            return False
         self._h5.attrs["status"] = status
         self._h5.attrs["message"] = message
         self._h5.close()
+        return True
 
     def discard(self) -> None:
-        """Close and delete the file (nothing useful was written)."""
+        """Close and delete the temporary file (nothing was written)."""
         self._h5.close()
-        self.file.unlink(missing_ok=True)
+        self._tmp.unlink(missing_ok=True)
 
 
 @dataclass(frozen=True)
@@ -158,7 +187,10 @@ def read_run(file: Path) -> StoredRun:
             if "executions" not in h5:
                 raise InputError(f"{file}: run has no 'executions' group (truncated?)")
             groups = h5["executions"]
-            indices = sorted(int(name) for name in groups)
+            names = list(groups)
+            if not all(name.isdigit() for name in names):
+                raise InputError(f"{file}: executions must be named 0, 1, …; found {names}")
+            indices = sorted(int(name) for name in names)
             executions = []
             for i in indices:
                 g = groups[str(i)]
