@@ -157,3 +157,12 @@ def test_universe_floor_is_four_encoder_counts_of_each_component(scenario: Scena
     assert floor[4] == pytest.approx(4 * STEP)  # eps_q6 = q6 - q6_d: one count is one step
     assert np.all(floor > 0.0) and np.all(floor < 1e-3)
     np.testing.assert_array_equal(universe_floor(MeasurementConfig(), scenario), 1e-9)
+
+
+def test_velocity_by_difference_starts_from_the_initial_velocity() -> None:
+    config = MeasurementConfig(servo=["quantization"], velocity="difference")
+    m = build_measurement(config, 1, 1e-3, 1, 0)
+    v0 = np.array([0.5])
+    m.reset(np.zeros(1), v0, 10)
+    _, v = m.servo(0, np.zeros(1), v0)
+    assert v[0] == pytest.approx(0.5)

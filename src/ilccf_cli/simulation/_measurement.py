@@ -189,7 +189,9 @@ class StagedMeasurement:
         first_servo = self._reading(0, q0, self.servo_stages)
         if self.servo_filter is not None:
             self.servo_filter.reset(first_servo)
-        self.prev = first_servo
+        # The backward difference at the first tick then reads the initial velocity (not 0 when an
+        # execution starts where the previous one ended).
+        self.prev = first_servo - np.asarray(v0) * self.tick
 
     def _reading(self, n: int, q: FloatArray, stages: tuple[str, ...]) -> FloatArray:
         """The encoder reading at tick n through the noise and quantization in ``stages``."""
