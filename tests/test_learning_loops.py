@@ -18,9 +18,7 @@ from ilccf_cli.learning import (
     zoh_loop,
 )
 
-KP = np.array([185.0, 210.0, 160.0, 420.0, 14500.0, 290000.0])
-KD = np.array([1.0, 2.0, 1.5, 0.7, 55.0, 250.0])
-TS = 1e-3
+from .loops import KD, KP, TS
 
 
 def _transfer_at(loop: DiscreteLoop, z: complex) -> np.ndarray:
