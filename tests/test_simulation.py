@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from ilccf_cli.config import load_experiment
-from ilccf_cli.config._models import GuardConfig
+from ilccf_cli.config._models import GuardConfig, RobustDesign, UntruncatedDesign
+from ilccf_cli.errors import DivergenceError
 from ilccf_cli.fuzzy import FixedRegulator
 from ilccf_cli.learning import DiscreteLoop, sampled_data_loop, zoh_loop
 from ilccf_cli.simulation import Scenario, build_scenario
@@ -108,3 +109,47 @@ def test_continuous_start_carries_the_end_state_into_the_next_execution(
         np.testing.assert_array_equal(after.response.q[0], before.response.q[-1])
         np.testing.assert_array_equal(after.response.qdot[0], before.response.qdot[-1])
     assert np.abs(runs[1].response.qdot[0]).max() > 1e-6  # the ringing of F3 is carried along
+
+
+def _two_executions(scenario: Scenario, learning) -> tuple[list[Execution], str]:
+    done: list[Execution] = []
+    design = make_design(learning, scenario)
+    try:
+        run(
+            scenario,
+            RunSettings(2, True, "rest", 1, GuardConfig()),
+            design,
+            FixedRegulator(0.25),
+            done.append,
+        )
+    except DivergenceError as exc:
+        return done, str(exc)
+    return done, ""
+
+
+def test_robust_truncated_design_equals_the_untruncated_law_on_the_robot(scenario) -> None:
+    # R1: the surrogate's inverse is FIR, so keeping N_e = 30 gains per row loses nothing.
+    robust, _ = _two_executions(scenario, RobustDesign(design="robust"))
+    full, _ = _two_executions(scenario, UntruncatedDesign(design="untruncated"))
+    np.testing.assert_allclose(robust[0].r_next, full[0].r_next, rtol=0, atol=1e-11)
+
+
+def test_without_the_tangential_component_the_first_update_diverges_f2(scenario) -> None:
+    # SPEC F2: with five components H+ moves the robot along the path, even untruncated and
+    # with R1; the guard stops the first learning execution.
+    for learning in (
+        UntruncatedDesign(design="untruncated", tangential=False),
+        UntruncatedDesign(design="untruncated", tangential=False, surrogate=False, model="zoh"),
+    ):
+        done, message = _two_executions(scenario, learning)
+        assert "execution 1" in message and "exceeds the guard" in message
+        assert done[1].metrics["rms_position_mm"] > 2 * done[0].metrics["rms_position_mm"]
+
+
+def test_tangential_component_alone_converges_when_nothing_is_truncated(scenario) -> None:
+    # F1 is about truncation: with the sampling zero kept but the law untruncated, R2 suffices.
+    done, message = _two_executions(
+        scenario, UntruncatedDesign(design="untruncated", surrogate=False)
+    )
+    assert message == ""
+    assert done[1].metrics["rms_position_mm"] < 0.4 * done[0].metrics["rms_position_mm"]
