@@ -183,4 +183,4 @@ def test_filter_cutoff_above_nyquist_is_refused(configs: Path) -> None:
 def test_output_that_is_a_directory_is_refused_before_running(tmp_path: Path) -> None:
     result = runner.invoke(app, ["learn", str(CONFIGS / CASE1), "-o", str(tmp_path)])
     assert result.exit_code == 2
-    assert "expected a run file name, found a directory" in " ".join(result.output.split())
+    assert "expected a file name, found a directory" in " ".join(result.output.split())

@@ -329,3 +329,12 @@ def test_plots_of_real_runs_write_every_figure(
     for name in written:
         assert (out / name).stat().st_size > 20_000, name
     assert f"wrote {len(expected)} figure(s)" in " ".join(stdout.split())
+
+
+def test_an_unwritable_plots_folder_is_refused_before_any_output(synthetic: Path) -> None:
+    code, stdout, output = report(synthetic, "--plots", "/proc/ilccf-no-such-folder")
+    assert code == 2
+    assert "--plots /proc/ilccf-no-such-folder: cannot create its folder" in " ".join(
+        output.split()
+    )
+    assert "Position" not in stdout

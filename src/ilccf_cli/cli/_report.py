@@ -25,6 +25,7 @@ from ilccf_cli.report import (
     write_figures,
 )
 from ilccf_cli.report._figures import unique_labels
+from ilccf_cli.storage import check_writable
 
 RunsArg = Annotated[
     list[Path], typer.Argument(help="Run file(s) written by learn or simulate.", show_default=False)
@@ -191,6 +192,11 @@ def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) 
     loaded = [load_run(file) for file in runs]  # every file checked before any output
     if plots is not None and plots.exists() and not plots.is_dir():
         raise InputError(f"--plots {plots}: exists and is not a folder")
+    if plots is not None:
+        try:
+            check_writable(plots / "fig09_rms_position.png")  # the folder can be made and written
+        except InputError as exc:
+            raise InputError(f"--plots {plots}: {str(exc).split(': ', 1)[1]}") from None
     summaries = [summarize(run) for run in loaded]
     labels = unique_labels(loaded)
     if json_output:

@@ -52,9 +52,9 @@ METRICS = ("rms_position_mm", "max_position_mm", "rms_orientation_rad", "max_ori
 
 
 def check_writable(file: Path) -> None:
-    """Raise InputError unless a run file can be created at ``file`` (checked before any work)."""
+    """Raise InputError unless a file can be created at ``file`` (checked before any work)."""
     if file.is_dir():
-        raise InputError(f"{file}: expected a run file name, found a directory")
+        raise InputError(f"{file}: expected a file name, found a directory")
     parent = file.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
