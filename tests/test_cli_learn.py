@@ -240,3 +240,30 @@ def test_output_option_with_several_experiments_is_refused(tmp_path: Path) -> No
         ],
     )
     assert result.exit_code == 2 and "--output names one file but 2 experiments" in result.output
+
+
+def test_a_run_failing_before_its_first_execution_keeps_the_earlier_file(tmp_path: Path) -> None:
+    out = tmp_path / "case1.h5"
+    code, output = learn("case1_fixed_rho025", out)
+    assert code == 0, output
+    before = out.read_bytes()
+    configs = tmp_path / "configs"
+    shutil.copytree(CONFIGS, configs)
+    robot = configs / "robots/ra610.toml"
+    robot.write_text(robot.read_text().replace("kp = [185.0,", "kp = [1e9,"))  # the servo blows up
+    result = runner.invoke(
+        app, ["learn", str(configs / "experiments/case1_fixed_rho025.toml"), "-o", str(out)]
+    )
+    assert result.exit_code == 3 and "no file written" in result.output
+    assert out.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".part")] == []
+
+
+def test_output_onto_a_fifo_is_refused(tmp_path: Path) -> None:
+    import os
+
+    fifo = tmp_path / "pipe.h5"
+    os.mkfifo(fifo)
+    code, output = learn("case1_fixed_rho025", fifo)
+    assert code == 2 and "exists and is not a regular file" in " ".join(output.split())
+    assert fifo.is_fifo()

@@ -184,3 +184,16 @@ def test_output_that_is_a_directory_is_refused_before_running(tmp_path: Path) ->
     result = runner.invoke(app, ["learn", str(CONFIGS / CASE1), "-o", str(tmp_path)])
     assert result.exit_code == 2
     assert "expected a file name, found a directory" in " ".join(result.output.split())
+
+
+def test_missing_design_tag_points_at_the_learning_table(configs: Path) -> None:
+    edit(configs / CASE1, 'design = "robust"', "")
+    code, out = run_validate(configs)
+    assert code == 2
+    assert re.search(r"case1_fixed_rho025\.toml:10: field 'learning\.design': required key", out)
+
+
+def test_a_run_name_that_is_not_a_plain_file_name_is_refused(configs: Path) -> None:
+    edit(configs / CASE1, 'name = "case1_fixed_rho025"', 'name = "../escape"')
+    code, out = run_validate(configs)
+    assert code == 2 and "field 'name'" in out and "'../escape'" in out

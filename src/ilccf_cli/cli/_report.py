@@ -193,10 +193,7 @@ def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) 
     if plots is not None and plots.exists() and not plots.is_dir():
         raise InputError(f"--plots {plots}: exists and is not a folder")
     if plots is not None:
-        try:
-            check_writable(plots / "fig09_rms_position.png")  # the folder can be made and written
-        except InputError as exc:
-            raise InputError(f"--plots {plots}: {str(exc).split(': ', 1)[1]}") from None
+        check_writable(plots / "fig09_rms_position.png")  # the folder can be made and written
     summaries = [summarize(run) for run in loaded]
     labels = unique_labels(loaded)
     if json_output:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -126,7 +127,6 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         "joint_names": json.dumps(list(scenario.true_robot.joint_names)),
     }
     done: list[Execution] = []
-    writer = RunWriter(output, attrs, path_group)
     columns = (
         TextColumn("{task.description}"),
         BarColumn(bar_width=24),
@@ -135,6 +135,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         TextColumn("{task.fields[metrics]}"),
     )
     console.print(f"[bold]{config.name}[/] → {output}")
+    writer = RunWriter(output, attrs, path_group)  # cleans up after itself if it fails
     try:
         with Progress(*columns, console=console, transient=False) as progress:
             tasks = [
@@ -203,10 +204,16 @@ def _outputs(loaded: list[LoadedExperiment], output: Path | None, folder: Path) 
         raise InputError(f"--output names one file but {len(loaded)} experiments were given")
     if output is not None:
         return [output]
-    names = [item.config.name for item in loaded]
-    if len(set(names)) != len(names):
-        raise InputError(f"two experiments share a name; give each its own: {names}")
-    return [folder / f"{name}.h5" for name in names]
+    outputs = [folder / f"{item.config.name}.h5" for item in loaded]
+    resolved = [out.resolve() for out in outputs]
+    if len(set(resolved)) != len(resolved):
+        names = [item.config.name for item in loaded]
+        raise InputError(f"two experiments would write the same run file; names: {names}")
+    return outputs
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt  # SIGTERM ends a run as Ctrl-C does: completed executions are kept
 
 
 def _run_all(
@@ -220,10 +227,14 @@ def _run_all(
     # one runs, so that a bad file among several is found at once.
     prepared = [prepare(item) for item in loaded]
     code = 0
-    for item, out in zip(prepared, outputs, strict=True):
-        config = item.loaded.config
-        executions = count if count is not None else config.learning.iterations + 1
-        code = max(code, _run_one(item, out, learn, executions))
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        for item, out in zip(prepared, outputs, strict=True):
+            config = item.loaded.config
+            executions = count if count is not None else config.learning.iterations + 1
+            code = max(code, _run_one(item, out, learn, executions))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if code:
         raise typer.Exit(code)
 

@@ -298,7 +298,10 @@ class GuardConfig(Strict):
 class ExperimentConfig(Strict):
     """An experiment: robot, path, learning design and regulator."""
 
-    name: str = Field(description="Name of the run (default output runs/<name>.h5).")
+    name: str = Field(
+        pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$",
+        description="Name of the run (default output runs/<name>.h5): letters, digits, _ . -",
+    )
     description: str = Field(default="", description="What the experiment shows.")
     robot: str = Field(description="Robot TOML, relative to this file.")
     path: str = Field(description="Path TOML, relative to this file.")

@@ -125,6 +125,12 @@ def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
         loc = tuple(first["loc"])
         clean = _data_path(data, loc, missing=first["type"] == "missing")
         field = ".".join(str(k) for k in clean) or "(top level)"
+        if first["type"] == "union_tag_not_found":
+            # A tagged table without its tag: the tag key is what is missing.
+            tag = first.get("ctx", {}).get("discriminator", "").strip("'")
+            first = {**first, "type": "missing", "loc": (*first["loc"], tag)}
+            clean = (*clean, tag)
+            field = ".".join(str(k) for k in clean)
         if first["type"] == "missing":
             # The key is not in the file: point at its table's header, if the table is there.
             line = locate_table(text, tuple(str(k) for k in clean[:-1] if isinstance(k, str)))

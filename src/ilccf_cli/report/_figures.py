@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ilccf_cli.errors import InputError
 from ilccf_cli.report._read import RunData
 from ilccf_cli.report._tables import RunSummary
 
@@ -54,8 +55,11 @@ def _save(fig: Any, out: Path) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     FigureCanvasAgg(fig)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=_DPI)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out, dpi=_DPI)
+    except OSError as exc:
+        raise InputError(f"{out}: cannot write the figure ({exc.strerror or exc})") from None
     return out
 
 

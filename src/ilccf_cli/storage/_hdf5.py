@@ -3,7 +3,8 @@
 Layout (also in the README)::
 
     /                       attrs: format, version, created, seed, name, design, regulator,
-                                   status (running | complete | diverged | interrupted), message,
+                                   status (running | complete | diverged | interrupted | failed),
+                                   message,
                                    config_files (JSON {path: TOML/URDF text})
     /path                   time (T+1,) s, P (T+1, 3) m, tangent (T+1, 3), q (T+1, m) rad;
                             attrs: center_m, radius_m, normal, tool_axis, q6_rad, joint_names
@@ -52,16 +53,27 @@ METRICS = ("rms_position_mm", "max_position_mm", "rms_orientation_rad", "max_ori
 
 
 def check_writable(file: Path) -> None:
-    """Raise InputError unless a file can be created at ``file`` (checked before any work)."""
+    """Raise InputError unless a regular file can be written at ``file``; nothing is created.
+
+    ``file`` must be a new name or an existing regular file (a device, FIFO or folder is refused),
+    and its nearest existing folder must let a file be created in it (tried, not assumed: root
+    passes permission checks on /proc too).
+    """
     if file.is_dir():
         raise InputError(f"{file}: expected a file name, found a directory")
-    parent = file.parent
+    if file.exists() and not file.is_file():
+        raise InputError(f"{file}: exists and is not a regular file")
+    folder = file.parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise InputError(f"{file}: {folder} is not a folder")
+    probe = folder / f".ilccf-probe-{os.getpid()}"
     try:
-        parent.mkdir(parents=True, exist_ok=True)
+        os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+        os.unlink(probe)
     except OSError as exc:
-        raise InputError(f"{file}: cannot create its folder ({exc.strerror})") from None
-    if not os.access(parent, os.W_OK):
-        raise InputError(f"{file}: folder {parent} is not writable")
+        raise InputError(f"{file}: cannot write in {folder} ({exc.strerror})") from None
 
 
 class RunWriter:
@@ -76,12 +88,25 @@ class RunWriter:
 
     def __init__(self, file: Path, attrs: dict[str, Any], path_group: dict[str, Any]) -> None:
         check_writable(file)
+        if file.is_symlink():
+            file = file.resolve()  # write the run where the link points, keep the link
         self.file = file
+        self.count = 0
         self._tmp = file.with_name(f".{file.name}.{os.getpid()}.part")
         try:
+            file.parent.mkdir(parents=True, exist_ok=True)
             self._h5 = h5py.File(self._tmp, "w")
         except OSError as exc:
-            raise InputError(f"{file}: cannot create the run file ({exc})") from None
+            raise InputError(
+                f"{file}: cannot create the run file ({exc.strerror or exc})"
+            ) from None
+        try:
+            self._write_header(attrs, path_group)
+        except BaseException:
+            self.discard()
+            raise
+
+    def _write_header(self, attrs: dict[str, Any], path_group: dict[str, Any]) -> None:
         for key, value in attrs.items():
             self._h5.attrs[key] = value
         self._h5.attrs["format"] = FORMAT
@@ -96,11 +121,17 @@ class RunWriter:
                 group.attrs[key] = value
         self._h5.create_group("executions")
         self._h5.flush()
-        self.count = 0
 
     def add(self, index: int, datasets: dict[str, NDArray[Any]], attrs: dict[str, Any]) -> None:
-        """Write execution ``index`` with its datasets and attributes, then flush."""
-        group = self._h5["executions"].create_group(str(index))
+        """Write execution ``index`` with its datasets and attributes, then flush.
+
+        The group is written as ``executions/_writing`` and renamed when complete, so an
+        interruption in the middle leaves no execution without its metrics.
+        """
+        executions = self._h5["executions"]
+        if "_writing" in executions:
+            del executions["_writing"]
+        group = executions.create_group("_writing")
         for name, data in datasets.items():
             ds = group.create_dataset(name, data=data)
             unit, samples = DATASETS[name]
@@ -108,10 +139,16 @@ class RunWriter:
             ds.attrs["samples"] = samples
         for key, value in attrs.items():
             group.attrs[key] = value
+        executions.move("_writing", str(index))
         self._h5.flush()
+        if self.count == 0:
+            try:
+                os.replace(self._tmp, self.file)  # the open file goes on under its final name
+            except OSError as exc:
+                raise InputError(
+                    f"{self.file}: cannot write the run file ({exc.strerror})"
+                ) from None
         self.count += 1
-        if self.count == 1:
-            os.replace(self._tmp, self.file)  # the open file keeps being written under its name
 
     def set_root(self, key: str, value: Any) -> None:
         """Set a root attribute (for values known only once the run has started)."""
@@ -187,7 +224,7 @@ def read_run(file: Path) -> StoredRun:
             if "executions" not in h5:
                 raise InputError(f"{file}: run has no 'executions' group (truncated?)")
             groups = h5["executions"]
-            names = list(groups)
+            names = [name for name in groups if name != "_writing"]  # an interrupted write
             if not all(name.isdigit() for name in names):
                 raise InputError(f"{file}: executions must be named 0, 1, …; found {names}")
             indices = sorted(int(name) for name in names)
