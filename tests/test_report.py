@@ -334,7 +334,5 @@ def test_plots_of_real_runs_write_every_figure(
 def test_an_unwritable_plots_folder_is_refused_before_any_output(synthetic: Path) -> None:
     code, stdout, output = report(synthetic, "--plots", "/proc/ilccf-no-such-folder")
     assert code == 2
-    assert "--plots /proc/ilccf-no-such-folder: cannot create its folder" in " ".join(
-        output.split()
-    )
+    assert "ilccf-no-such-folder/fig09_rms_position.png: cannot write in /proc" in output
     assert "Position" not in stdout
