@@ -119,10 +119,6 @@ class Robot:
         """C(q, v) + G(q), N m."""
         return pin.nonLinearEffects(self.model, self.data, q, v).copy()
 
-    def within_limits(self, q: FloatArray) -> bool:
-        """True when every joint of q lies inside its position limits."""
-        return bool(np.all(q >= self.lower) and np.all(q <= self.upper))
-
 
 def load_model(urdf: Path) -> pin.Model:
     """Build a pinocchio model from a URDF file; a file that does not parse is an InputError."""
