@@ -12,6 +12,7 @@ import typer
 from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, err_console, handle_errors
+from ilccf_cli.cli._text import ranges
 from ilccf_cli.errors import InputError
 from ilccf_cli.report import (
     ExecutionMetrics,
@@ -62,6 +63,21 @@ def _value(metrics: ExecutionMetrics | None, key: str, fmt: str) -> str:
     return _DASH if metrics is None else _num(float(getattr(metrics, key)), fmt)
 
 
+def _true(metrics: ExecutionMetrics | None, key: str, fmt: str) -> str:
+    """The true twin of a metric (from q), or a dash when the run does not store it."""
+    if metrics is None or key not in metrics.true:
+        return _DASH
+    return _num(metrics.true[key], fmt)
+
+
+def _admissible(summary: RunSummary) -> str:
+    """Yes, or no with the executions that left the joint limits ("no: 1-3")."""
+    bad = summary.inadmissible
+    if bad is None:
+        return _DASH
+    return "[green]yes[/]" if not bad else f"[red]no: {ranges(bad)}[/]"
+
+
 def _iteration(metrics: ExecutionMetrics | None) -> str:
     return _DASH if metrics is None else str(metrics.index)
 
@@ -82,15 +98,21 @@ def _new_table(title: str, columns: Sequence[str]) -> Table:
 
 def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> list[Table]:
     """The paper's results table, one row per run: position, orientation, and how each run went."""
+    columns = ("run", "RMS base", "RMS best", "it.", "×", "max base", "max best")
     position = _new_table(
-        "Position contour error (mm): baseline → best learning iteration",
-        ("run", "RMS base", "RMS best", "it.", "×", "max base", "max best"),
+        "Position contour error (mm): baseline → best learning iteration", columns
     )
     orientation = _new_table(
-        "Orientation contour error (rad): baseline → best learning iteration",
-        ("run", "RMS base", "RMS best", "it.", "×", "max base", "max best"),
+        "Orientation contour error (rad): baseline → best learning iteration", columns
     )
-    runs = _new_table("Runs", ("run", "status", "executions", "local div. Σ / best", "fallbacks"))
+    truth = _new_table(
+        "True contour errors (from the simulated q) of the same executions",
+        ("run", "pos RMS base", "pos RMS best", "pos max best", "ori RMS base", "ori RMS best"),
+    )
+    runs = _new_table(
+        "Runs",
+        ("run", "status", "executions", "local div. Σ / best", "fallbacks", "admissible"),
+    )
     for s, label in zip(summaries, labels, strict=True):
         base, best, ori = s.baseline, s.best, s.best_orientation
         position.add_row(
@@ -111,6 +133,14 @@ def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> l
             _value(base, "max_orientation_rad", ".4e"),
             _value(ori, "max_orientation_rad", ".4e"),
         )
+        truth.add_row(
+            label,
+            _true(base, "rms_position_mm", ".5g"),
+            _true(best, "rms_position_mm", ".5g"),
+            _true(best, "max_position_mm", ".5g"),
+            _true(base, "rms_orientation_rad", ".4e"),
+            _true(ori, "rms_orientation_rad", ".4e"),
+        )
         local = (
             _DASH
             if s.local_divergence_total is None
@@ -123,8 +153,9 @@ def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> l
             str(len(s.executions)),
             local,
             _count(s.fallback_total),
+            _admissible(s),
         )
-    return [position, orientation, runs]
+    return [position, orientation, truth, runs]
 
 
 def _per_execution_table(
@@ -202,10 +233,12 @@ def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) 
         for table in _results_tables(summaries, labels):
             console.print(table)
         console.print(
-            "best: the learning iteration with the smallest RMS error of that quantity; "
-            "× = baseline RMS / best RMS; local div.: locally diverging samples over the "
-            "learning iterations / at the best; fallbacks: samples where no Sugeno rule fired "
-            "(rho_max used)"
+            "best: the learning iteration with the smallest measured RMS error of that quantity "
+            "(measured: from the sensors' y; true: the same execution's error from the simulated "
+            "q); × = baseline RMS / best RMS, measured; local div.: locally diverging samples "
+            "over the learning iterations / at the best; fallbacks: samples where no Sugeno rule "
+            "fired (rho_max used); admissible: no execution saturated a drive or left the joint "
+            "limits (else the executions that did: their errors are not a result)"
         )
         for s, label in zip(summaries, labels, strict=True):
             if s.status != "complete":

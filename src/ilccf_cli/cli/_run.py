@@ -14,6 +14,7 @@ from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, handle_errors, report_error
 from ilccf_cli.cli._prepare import Prepared, prepare
+from ilccf_cli.cli._text import ranges
 from ilccf_cli.config import LoadedExperiment, load_experiment
 from ilccf_cli.errors import DivergenceError, InputError
 from ilccf_cli.simulation._run import Execution, run
@@ -39,6 +40,7 @@ def _datasets(e: Execution) -> dict[str, Any]:
         "q": e.response.q,
         "qdot": e.response.qdot,
         "tau": e.response.tau,
+        "tau_demand": e.response.tau_demand,
         "eps": e.eps,
         "e_position": e.e_position_mm,
         "e_orientation": e.e_orientation_rad,
@@ -55,13 +57,18 @@ def _datasets(e: Execution) -> dict[str, Any]:
 
 def _summary(name: str, executions: list[Execution]) -> Table:
     table = Table(title=f"{name}: contour errors per execution")
-    columns = ["exec", "RMS pos mm", "max pos mm", "RMS ori rad", "max ori rad", "loc. div."]
+    columns = ["exec", "RMS pos mm", "true mm", "max pos mm", "RMS ori rad", "loc. div.", "adm."]
     sugeno = any(e.fallback is not None and e.fallback.any() for e in executions)
     if sugeno:
         columns.append("fallback")
     for column in (*columns, "note"):
         table.add_column(column, justify="right" if column != "note" else "left")
-    table.caption = "loc. div.: samples whose position error exceeds twice their own best so far"
+    table.caption = (
+        "measured: from the sensors' y (what learning sees); true: from the simulated q; best: "
+        "the smallest measured RMS position error; loc. div.: samples whose position error "
+        "exceeds twice their own best so far; adm.: no torque saturated, no speed or command "
+        "beyond the joint limits"
+    )
     if sugeno:
         table.caption += "; fallback: samples where no Sugeno rule fired"
     learning = [e for e in executions if e.index > 0]
@@ -70,19 +77,68 @@ def _summary(name: str, executions: list[Execution]) -> Table:
         m = e.metrics
         note = "baseline" if e.index == 0 else ("best" if e is best else "")
         if e.diverged:
-            note = "[red]guard tripped[/]"
+            note = "[red]guard[/]"
+        admissible = e.checks.get("admissible")
         cells = [
             str(e.index),
             f"{m['rms_position_mm']:.4g}",
+            f"{m['rms_position_mm_true']:.4g}",
             f"{m['max_position_mm']:.4g}",
-            f"{m['rms_orientation_rad']:.3e}",
-            f"{m['max_orientation_rad']:.3e}",
+            f"{m['rms_orientation_rad']:.3g}",
             str(int(m["local_divergence_count"])),
+            "–" if admissible is None else ("yes" if admissible else "[red]no[/]"),
         ]
         if sugeno:
             cells.append(str(int(e.fallback.sum())) if e.fallback is not None else "–")
         table.add_row(*cells, note)
     return table
+
+
+def _joints(per_joint: Any) -> str:
+    """The 1-based joints with a non-zero count, e.g. "3 6", or "–"."""
+    hit = [str(i + 1) for i, n in enumerate(per_joint) if n]
+    return " ".join(hit) if hit else "–"
+
+
+def _limits_table(name: str, executions: list[Execution]) -> Table:
+    """Per execution: what it asked of the robot against the joint limits."""
+    table = Table(title=f"{name}: against the joint limits")
+    columns = ("exec", "sat.", "joints", "|τ|/limit", "v > lim", "r out", "|Δr|", "r(0) drift")
+    for column in columns:
+        table.add_column(column, justify="right")
+    table.caption = (
+        "sat.: samples whose demanded torque exceeded the effort limit, on joints (1-based); "
+        "|τ|/limit: largest demanded torque / effort limit; v > lim: samples above the velocity "
+        "limit; r out: commands outside the position limits; |Δr| = max |r_{j+1} − r_j| learnt "
+        "in this execution and r(0) drift = max |r_j(0) − q_d(0)|, rad"
+    )
+    for e in executions:
+        c = e.checks
+        if not c:
+            continue
+        style = "" if c["admissible"] else "[red]"
+        table.add_row(
+            str(e.index),
+            f"{style}{c['saturated_samples']}",
+            _joints(c["saturated_samples_per_joint"]),
+            f"{c['max_effort_ratio']:.3g}",
+            str(c["velocity_samples"]),
+            str(c["command_outside_samples"]),
+            f"{c['max_update_rad']:.3g}",
+            f"{c['r0_drift_rad']:.3g}",
+        )
+    return table
+
+
+def _print_summary(name: str, done: list[Execution]) -> None:
+    console.print(_summary(name, done))
+    console.print(_limits_table(name, done))
+    inadmissible = [e.index for e in done if e.checks and not e.checks["admissible"]]
+    if inadmissible:
+        console.print(
+            f"[red]not physically admissible:[/] execution(s) {ranges(inadmissible)} "
+            "saturate a drive or leave the joint limits: their errors are not a result"
+        )
 
 
 def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> int:
@@ -135,7 +191,14 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         TextColumn("{task.fields[metrics]}"),
     )
     console.print(f"[bold]{config.name}[/] → {output}")
-    writer = RunWriter(output, attrs, path_group)  # cleans up after itself if it fails
+    limits = scenario.true_robot.limits
+    limit_group = {
+        "lower": limits.lower,
+        "upper": limits.upper,
+        "velocity": limits.velocity,
+        "effort": limits.effort,
+    }
+    writer = RunWriter(output, attrs, path_group, limit_group)  # cleans up if it fails
     try:
         with Progress(*columns, console=console, transient=False) as progress:
             tasks = [
@@ -157,6 +220,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
                     "kind": "learning" if e.index else "baseline",
                 }
                 attrs.update(e.metrics)
+                attrs.update(e.checks)
                 attrs["diverged"] = e.diverged
                 if e.fallback is not None:
                     attrs["fallback_count"] = int(e.fallback.sum())
@@ -178,7 +242,8 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
     except DivergenceError as exc:
         message = f"{config.name}: diverged: {exc}"
         kept = writer.finish("diverged", message)
-        console.print(_summary(config.name, done))
+        if done:
+            _print_summary(config.name, done)
         console.print(f"kept {len(done)} execution(s) in {output}" if kept else "no file written")
         report_error(message, exc.exit_code)
         return exc.exit_code
@@ -194,7 +259,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         writer.finish("failed", "stopped by an error")
         raise
     writer.finish("complete")
-    console.print(_summary(config.name, done))
+    _print_summary(config.name, done)
     console.print(f"wrote {output}")
     return 0
 

@@ -61,14 +61,55 @@ class Uncertainty(Strict):
     seed: int = Field(default=0, ge=0, description="Seed of the per-link draw.")
 
 
+LimitValue = float | list[float] | None
+
+
+class LimitsConfig(Strict):
+    """Joint limits that replace the URDF's: a number for every joint, or a list, one per joint.
+
+    ``inf`` removes a limit (TOML writes it ``inf``); a key left out keeps the URDF's value.
+    """
+
+    lower_rad: LimitValue = Field(default=None, description="Lower joint position limits, rad.")
+    upper_rad: LimitValue = Field(default=None, description="Upper joint position limits, rad.")
+    velocity_rad_s: LimitValue = Field(
+        default=None, description="Largest joint speed abs(qdot), rad/s (positive or inf)."
+    )
+    effort_nm: LimitValue = Field(
+        default=None,
+        description="Largest joint torque abs(tau), N m (positive or inf): the servo saturates "
+        "its torque here, as a drive does.",
+    )
+
+    @field_validator("lower_rad", "upper_rad", "velocity_rad_s", "effort_nm")
+    @classmethod
+    def _not_nan(cls, v: LimitValue) -> LimitValue:
+        values = [] if v is None else (v if isinstance(v, list) else [v])
+        if any(x != x for x in values):
+            raise ValueError("expected a number or inf, found nan")
+        return v
+
+    @field_validator("velocity_rad_s", "effort_nm")
+    @classmethod
+    def _positive_limit(cls, v: LimitValue) -> LimitValue:
+        values = [] if v is None else (v if isinstance(v, list) else [v])
+        bad = [x for x in values if not x > 0.0]
+        if bad:
+            raise ValueError(f"expected a positive number or inf, found {bad[0]:g}")
+        return v
+
+
 class RobotConfig(Strict):
-    """A robot: URDF, tool frame, PD gains, servo and model uncertainty."""
+    """A robot: URDF, tool frame, PD gains, servo, joint limits and model uncertainty."""
 
     urdf: str = Field(description="URDF file, relative to this TOML file.")
     tool_frame: str = Field(description="Name of the tool frame; its z-axis is the tool axis O.")
     gains: Gains = Field(description="PD gains.")
     servo: Servo = Field(default_factory=Servo, description="Digital servo.")
     uncertainty: Uncertainty = Field(default_factory=Uncertainty, description="Model uncertainty.")
+    limits: LimitsConfig = Field(
+        default_factory=LimitsConfig, description="Joint limits replacing the URDF's."
+    )
 
 
 # --- path ---------------------------------------------------------------------------------------
@@ -285,7 +326,19 @@ class AnalysisConfig(Strict):
 
 
 class GuardConfig(Strict):
-    """Divergence guard: a run stops with exit code 3 when any bound is crossed."""
+    """Divergence guard: a run stops with exit code 3 when any bound is crossed.
+
+    A joint outside its position limits always stops the run. What happens when an execution is
+    not admissible (torque saturated, a speed above its limit, a command outside the joint
+    limits) is ``limits``: ``count`` (default) records it and goes on, as a saturating drive does;
+    ``stop`` stops the run after that execution, keeping it and every earlier one.
+    """
+
+    limits: Literal["count", "stop"] = Field(
+        default="count",
+        description="count: record inadmissible executions (saturated torque, speed or command "
+        "beyond the limits) and go on; stop: stop the run (exit 3) at the first one.",
+    )
 
     max_position_error_mm: float = Field(
         default=20.0, gt=0.0, description="Largest position contour error allowed, mm."

@@ -279,12 +279,18 @@ def rms_figure(
     fig = _figure(7.5, 4.6)
     ax = fig.add_subplot()
     last = 0
+    any_true = False
     for summary, label in zip(summaries, labels, strict=True):
         index = np.array([e.index for e in summary.executions])
         values = _positive(np.array([getattr(e, key) for e in summary.executions]))
         if summary.status != "complete":
             label = f"{label} ({summary.status})"
         (line,) = ax.plot(index, values, marker="o", ms=4, lw=1.2, label=label)
+        true = [(e.index, e.true[key]) for e in summary.executions if key in e.true]
+        if true:
+            t_index, t_values = np.array(true).T
+            ax.plot(t_index, _positive(t_values), ls="--", lw=1.0, color=line.get_color())
+            any_true = True
         best = summary.best if quantity == "position" else summary.best_orientation
         if best is not None:
             ax.plot(
@@ -307,8 +313,10 @@ def rms_figure(
         color="0.6",
         markeredgecolor="black",
         ls="none",
-        label="best iteration",
+        label="best iteration (measured)",
     )
+    if any_true:
+        ax.plot([], [], ls="--", lw=1.0, color="0.4", label="true error (from q), dashed")
     ax.set_yscale("log")
     ax.set_xticks(range(last + 1))
     ax.set_xticklabels(["baseline" if j == 0 else str(j) for j in range(last + 1)])
@@ -356,6 +364,17 @@ def profiles_figure(out: Path, name: str, run: RunData, summary: RunSummary) -> 
             e = by_index[j]
             label = _execution_label(j) + (" (best)" if j == best_index else "")
             ax.plot(t, _positive(getattr(e, attr)), lw=0.9, color=colour, label=label)
+        true_attr = attr.replace("_mm", "_true_mm").replace("_rad", "_true_rad")
+        true_signal = getattr(by_index[best_index], true_attr) if best_index is not None else None
+        if true_signal is not None:
+            ax.plot(
+                t,
+                _positive(true_signal),
+                lw=0.8,
+                ls="--",
+                color="black",
+                label=f"{_execution_label(best_index)}, true (from q)",
+            )
         # Local divergence is a property of the position contour error (SPEC section 6).
         flags = by_index[best_index].local_divergence if best_index is not None else None
         if quantity == "position" and best_index is not None and flags is not None:
@@ -438,17 +457,22 @@ def best_figure(
     fig = _figure(9.0, 4.6)
     ax = fig.add_subplot()
     drawn, end = 0, 0.0
+    any_true = False
     for run, summary, label in zip(runs, summaries, labels, strict=True):
         best = summary.best if quantity == "position" else summary.best_orientation
         if best is None:
             continue
         e = next(x for x in run.executions if x.index == best.index)
-        ax.plot(
+        (line,) = ax.plot(
             run.time[1:],
             _positive(getattr(e, attr)),
             lw=0.9,
             label=f"{label} (iteration {best.index})",
         )
+        true_signal = getattr(e, attr.replace("_mm", "_true_mm").replace("_rad", "_true_rad"))
+        if true_signal is not None:
+            ax.plot(run.time[1:], _positive(true_signal), lw=0.7, ls="--", color=line.get_color())
+            any_true = True
         end = max(end, float(run.time[-1]))
         drawn += 1
     if not drawn:
@@ -462,6 +486,8 @@ def best_figure(
         )
     ax.set_xlabel("time (s)")
     ax.set_ylabel(f"{quantity} contour error ({unit})")
+    if any_true:
+        ax.plot([], [], ls="--", lw=0.7, color="0.4", label="true error (from q), dashed")
     if drawn:
         ax.set_yscale("log")
         _floor(ax)

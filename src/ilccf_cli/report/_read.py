@@ -19,7 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli.errors import InputError
-from ilccf_cli.storage import read_run
+from ilccf_cli.robot import JointLimits, admissibility, limit_checks
+from ilccf_cli.storage import LIMIT_UNITS, read_run
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -43,6 +44,10 @@ class ExecutionData:
     local_divergence_count : the stored count of such samples, or None when not stored.
     y : (T + 1, m) measured joint positions at k = 0..T, rad, or None when not stored.
     diverged : the divergence guard's verdict on this execution ("" if it passed).
+    e_position_true_mm, e_orientation_true_rad : (T,) the same errors from the true joint
+        positions q (a simulation knows them), or None when not stored.
+    checks : the execution against the joint limits, recomputed from its signals (see
+        :func:`execution_checks`), or None when the run stores no limits or torques.
     """
 
     index: int
@@ -54,6 +59,9 @@ class ExecutionData:
     local_divergence_count: int | None = None
     y: FloatArray | None = None
     diverged: str = ""
+    e_position_true_mm: FloatArray | None = None
+    e_orientation_true_rad: FloatArray | None = None
+    checks: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,6 +114,31 @@ def _vector(group: h5py.Group, name: str) -> FloatArray:
     return np.asarray(value, dtype=float)
 
 
+def execution_checks(
+    limits: JointLimits, group: h5py.Group, q_start: FloatArray
+) -> dict[str, Any] | None:
+    """An execution against the joint limits, recomputed from its stored signals.
+
+    The keys of :func:`ilccf_cli.robot.limit_checks`, as ``ilccf learn`` stores them; None when
+    the execution lacks ``tau_demand``, ``qdot`` or ``r`` (a run written before limits were
+    checked).
+    """
+    if not all(name in group for name in ("tau_demand", "qdot", "r")):
+        return None
+    r = np.asarray(group["r"][()], dtype=float)
+    tau_demand = np.asarray(group["tau_demand"][()], dtype=float)
+    qdot = np.asarray(group["qdot"][()], dtype=float)
+    checked = admissibility(limits, tau_demand, qdot, r)
+    return limit_checks(limits, checked, r, _optional(group, "r_next", float), q_start)
+
+
+def _limits(h5: h5py.File) -> JointLimits | None:
+    if "limits" not in h5:
+        return None
+    g = h5["limits"]
+    return JointLimits(*(np.asarray(g[k][()], dtype=float) for k in LIMIT_UNITS))
+
+
 def load_run(file: Path) -> RunData:
     """Read a run file for a report.
 
@@ -134,6 +167,8 @@ def load_run(file: Path) -> RunData:
             normal = _vector(path, "normal")
             radius = float(path.attrs["radius_m"])
             T = len(time) - 1
+            limits = _limits(h5)
+            q_start = np.asarray(path["q"][0], dtype=float)
             executions = []
             for stored_execution in stored.executions:
                 j = stored_execution.index
@@ -162,6 +197,9 @@ def load_run(file: Path) -> RunData:
                         local_divergence_count=None if count is None else int(count),
                         y=_optional(g, "y", float),
                         diverged=str(stored_execution.attrs.get("diverged", "")),
+                        e_position_true_mm=_optional(g, "e_position_true", float),
+                        e_orientation_true_rad=_optional(g, "e_orientation_true", float),
+                        checks=None if limits is None else execution_checks(limits, g, q_start),
                     )
                 )
     except InputError:

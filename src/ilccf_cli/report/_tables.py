@@ -14,6 +14,13 @@ Definitions (the paper's Section 4.6 and its results table):
 - Best orientation iteration: likewise, by the smallest RMS orientation contour error. The paper
   reports it separately (Case 1: position best at iteration 4, orientation best at 3), so the
   table shows the orientation columns at that iteration; ``best`` stays the position one.
+- True errors: the same four metrics from the true joint positions q (``e_position_true``,
+  ``e_orientation_true``), suffix ``_true``. The best iteration is always chosen by the measured
+  errors (from y), as on a real robot, where only the measurement is known; the true errors of
+  that iteration are shown beside the measured ones.
+- Admissibility: the execution against the joint limits (saturated torque, speed and commands
+  beyond the limits), recomputed from the stored torques, velocities and commands; a run is
+  admissible when every execution is.
 - Reduction factor: baseline RMS / best RMS (> 1 means learning reduced the error).
 - Local divergence: the sum of the stored per-execution counts over the learning iterations, and
   the count at the best iteration; None when the run stores no such count.
@@ -26,7 +33,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +53,10 @@ class ExecutionMetrics:
     index : execution number j (0 is the baseline).
     rms_position_mm, max_position_mm : position contour error over k = 1..T, mm.
     rms_orientation_rad, max_orientation_rad : orientation contour error over k = 1..T, rad.
+    true : the same four metrics from the true joint positions, keyed like ``as_dict`` without
+        the ``_true`` suffix (empty when the run stores no true errors).
+    checks : the execution against the joint limits (:func:`ilccf_cli.robot.limit_checks`), or
+        None when the run stores no limits.
     """
 
     index: int
@@ -52,6 +64,8 @@ class ExecutionMetrics:
     max_position_mm: float
     rms_orientation_rad: float
     max_orientation_rad: float
+    true: dict[str, float] = field(default_factory=dict)
+    checks: dict[str, Any] | None = None
 
     @property
     def finite(self) -> bool:
@@ -66,18 +80,31 @@ class ExecutionMetrics:
             )
         )
 
-    def as_dict(self) -> dict[str, int | float | None]:
-        """The JSON form: index and the four metrics (a non-finite metric becomes None)."""
-        out: dict[str, int | float | None] = {"index": self.index}
-        for key in (
-            "rms_position_mm",
-            "max_position_mm",
-            "rms_orientation_rad",
-            "max_orientation_rad",
-        ):
-            value = float(getattr(self, key))
-            out[key] = value if math.isfinite(value) else None
+    @property
+    def admissible(self) -> bool | None:
+        """True when the execution stayed within the joint limits; None when not known."""
+        return None if self.checks is None else bool(self.checks["admissible"])
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON form: index, the four metrics and their ``_true`` twins, and the limit checks.
+
+        A non-finite metric becomes None; per-joint counts become lists.
+        """
+        out: dict[str, Any] = {"index": self.index}
+        for key in METRIC_KEYS:
+            out[key] = _finite(float(getattr(self, key)))
+            out[f"{key}_true"] = _finite(self.true[key]) if key in self.true else None
+        if self.checks is not None:
+            for key, value in self.checks.items():
+                out[key] = value.tolist() if isinstance(value, np.ndarray) else value
         return out
+
+
+METRIC_KEYS = ("rms_position_mm", "max_position_mm", "rms_orientation_rad", "max_orientation_rad")
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
 
 
 def execution_metrics(
@@ -144,6 +171,13 @@ class RunSummary:
         return next((e for e in self.executions if e.index == 0), None)
 
     @property
+    def inadmissible(self) -> list[int] | None:
+        """Indices of the executions that left the joint limits; None when not known."""
+        if any(e.admissible is None for e in self.executions):
+            return None
+        return [e.index for e in self.executions if not e.admissible]
+
+    @property
     def position_reduction(self) -> float | None:
         """Baseline RMS position error / best RMS position error, or None."""
         return _ratio(self.baseline, self.best, "rms_position_mm")
@@ -155,9 +189,14 @@ class RunSummary:
 
     def as_dict(self) -> dict[str, object]:
         """The JSON form of the run: name, file, executions and best."""
+        inadmissible = self.inadmissible
         return {
             "name": self.name,
             "file": self.file,
+            "status": self.status,
+            "best_chosen_by": "measured",
+            "admissible": None if inadmissible is None else not inadmissible,
+            "inadmissible_executions": inadmissible,
             "executions": [e.as_dict() for e in self.executions],
             "best": None if self.best is None else self.best.as_dict(),
         }
@@ -195,6 +234,16 @@ def _local_divergence(execution: ExecutionData) -> int | None:
     return None
 
 
+def _with_truth(e: ExecutionData) -> ExecutionMetrics:
+    """Measured metrics of an execution with its true ones and its limit checks attached."""
+    measured = execution_metrics(e.index, e.e_position_mm, e.e_orientation_rad)
+    true: dict[str, float] = {}
+    if e.e_position_true_mm is not None and e.e_orientation_true_rad is not None:
+        t = execution_metrics(e.index, e.e_position_true_mm, e.e_orientation_true_rad)
+        true = {key: float(getattr(t, key)) for key in METRIC_KEYS}
+    return replace(measured, true=true, checks=e.checks)
+
+
 def summarize(run: RunData) -> RunSummary:
     """Summarize a run read by :func:`~ilccf_cli.report.load_run`.
 
@@ -207,9 +256,7 @@ def summarize(run: RunData) -> RunSummary:
     -------
     RunSummary
     """
-    metrics = tuple(
-        execution_metrics(e.index, e.e_position_mm, e.e_orientation_rad) for e in run.executions
-    )
+    metrics = tuple(_with_truth(e) for e in run.executions)
     learning = run.mode == "learn"
     best = best_iteration(metrics) if learning else None
     best_ori = best_iteration(metrics, "rms_orientation_rad") if learning else None

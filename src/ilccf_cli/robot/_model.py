@@ -14,6 +14,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ilccf_cli.errors import InputError
+from ilccf_cli.robot._limits import JointLimits
 
 FloatArray = NDArray[np.float64]
 
@@ -53,9 +54,13 @@ class Robot:
         The kinematic tree with inertial parameters.
     tool_frame : str
         Name of the tool frame in ``model``.
+    limits : JointLimits, optional
+        Joint limits; default: those of ``model`` (the URDF's).
     """
 
-    def __init__(self, model: pin.Model, tool_frame: str) -> None:
+    def __init__(
+        self, model: pin.Model, tool_frame: str, limits: JointLimits | None = None
+    ) -> None:
         if not model.existFrame(tool_frame):
             frames = ", ".join(f.name for f in model.frames if f.name != "universe")
             raise InputError(f"tool frame '{tool_frame}' not in the model; frames: {frames}")
@@ -65,8 +70,17 @@ class Robot:
         self.tool_id = model.getFrameId(tool_frame)
         self.m = model.nv
         self.joint_names = tuple(model.names[i] for i in range(1, model.njoints))
-        self.lower = np.array(model.lowerPositionLimit, dtype=float)
-        self.upper = np.array(model.upperPositionLimit, dtype=float)
+        self.limits = limits if limits is not None else JointLimits.from_model(model)
+
+    @property
+    def lower(self) -> FloatArray:
+        """(m,) lower joint position limits, rad."""
+        return self.limits.lower
+
+    @property
+    def upper(self) -> FloatArray:
+        """(m,) upper joint position limits, rad."""
+        return self.limits.upper
 
     # --- kinematics -----------------------------------------------------------------------------
     def tool_pose(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:

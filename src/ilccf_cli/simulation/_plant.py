@@ -1,8 +1,10 @@
 """The simulated plant: the true robot under a digital computed-torque PD servo.
 
 Every servo tick the servo reads the (measured) joint state, computes u = Kp (r - q) - Kd qdot and
-tau = RNEA(nominal, q, qdot, u) (SPEC eq. 2-3) and holds tau until the next tick, while the true
-rigid-body dynamics are integrated with fixed-step RK4. The learning command r(k) is held over the
+the demanded torque tau_d = RNEA(nominal, q, qdot, u) (SPEC eq. 2-3); the drive delivers tau_d
+saturated at the true robot's effort limits, tau = clip(tau_d, -effort, effort), and holds it until
+the next tick, while the true rigid-body dynamics are integrated with fixed-step RK4. With infinite
+effort limits the clip is the identity, bit for bit. The learning command r(k) is held over the
 learning sample, which spans ``servo_ticks`` servo ticks.
 """
 
@@ -31,12 +33,15 @@ class PlantResponse:
     q, qdot : (T + 1, m) true joint positions (rad) and velocities (rad/s) at k = 0..T.
     y : (T + 1, m) measured joint positions at k = 0..T, rad (what learning sees).
     tau : (T, m) torque applied over the first servo tick of each sample k = 0..T-1, N m.
+    tau_demand : (T, m) torque the control law demanded before saturation, per sample the one of
+        largest magnitude over its servo ticks, N m.
     """
 
     q: FloatArray
     qdot: FloatArray
     y: FloatArray
     tau: FloatArray
+    tau_demand: FloatArray
 
 
 class Plant:
@@ -110,6 +115,8 @@ class Plant:
         V = np.empty((T + 1, m))
         Y = np.empty((T + 1, m))
         tau_log = np.empty((T, m))
+        demand = np.empty((T, m))
+        saturate = self.true_robot.limits.saturate
         Q[0], V[0] = q, v
         Y[0] = measurement.position(0, q)
         aba = pin.aba
@@ -117,9 +124,14 @@ class Plant:
             rk = r[k]
             for n in range(self.servo_ticks):
                 qm, vm = measurement.servo(k * self.servo_ticks + n, q, v)
-                tau = pin.rnea(model_n, data_n, qm, vm, kp * (rk - qm) - kd * vm)
+                tau_d = pin.rnea(model_n, data_n, qm, vm, kp * (rk - qm) - kd * vm)
+                tau = saturate(tau_d)
                 if n == 0:
                     tau_log[k] = tau
+                    demand[k] = tau_d
+                else:
+                    larger = np.abs(tau_d) > np.abs(demand[k])
+                    demand[k, larger] = tau_d[larger]
                 for _ in range(self.substeps):
                     a1 = aba(model_t, data_t, q, v, tau).copy()
                     q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
@@ -149,4 +161,4 @@ class Plant:
             )
         if k_bad <= T:
             raise DivergenceError(f"the joint state is not finite at sample {k_bad}")
-        return PlantResponse(Q, V, Y, tau_log)
+        return PlantResponse(Q, V, Y, tau_log, demand)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +39,7 @@ from ilccf_cli.path import (
     orientation_contour_error,
     position_contour_error,
 )
+from ilccf_cli.robot import Admissibility, admissibility, limit_checks
 from ilccf_cli.simulation._analysis import local_divergence
 from ilccf_cli.simulation._measurement import IdealMeasurement, Measurement
 from ilccf_cli.simulation._plant import Plant, PlantResponse
@@ -105,6 +107,8 @@ class Execution:
     diverged: str = ""
     universes: FloatArray | None = None
     metrics: dict[str, float] = field(default_factory=dict)
+    admissibility: Admissibility | None = None
+    checks: dict[str, Any] = field(default_factory=dict)
 
 
 def metrics(e_position_mm: FloatArray, e_orientation_rad: FloatArray) -> dict[str, float]:
@@ -197,8 +201,9 @@ def run(
     ------
     DivergenceError
         When the plant state leaves the joint limits or is not finite (the execution is dropped),
-        or when a contour error exceeds the guard (the execution is passed to ``on_execution``
-        with ``diverged`` set before the error is raised).
+        or when a contour error exceeds the guard, or, with ``guard.limits = "stop"``, when an
+        execution is not admissible (the execution is passed to ``on_execution`` with
+        ``diverged`` set before the error is raised).
     """
     path = scenario.path
     T = path.samples
@@ -216,6 +221,7 @@ def run(
     r = path.q[:T].copy()
     q0, v0 = path.q[0].copy(), np.zeros(scenario.true_robot.m)
     tangential = design.tangential if design is not None else False
+    limits = scenario.true_robot.limits
     done: list[Execution] = []
     best_so_far: FloatArray | None = None
     for j in range(settings.executions):
@@ -243,7 +249,14 @@ def run(
         true_metrics = metrics(e_pos_true, e_ori_true)
         execution.metrics.update({f"{k}_true": v for k, v in true_metrics.items()})
         execution.metrics["local_divergence_count"] = int(local.sum())
+        checked = admissibility(limits, response.tau_demand, response.qdot, r)
+        execution.admissibility = checked
+        execution.checks = limit_checks(limits, checked, r, None, path.q[0])
         bound = _guard(settings.guard, e_pos, e_ori)
+        if not bound and settings.guard.limits == "stop" and not checked.admissible:
+            bound = "not admissible: " + checked.first_violation(
+                limits, scenario.true_robot.joint_names
+            )
         if bound:
             execution.diverged = bound
             on_execution(execution)
@@ -269,6 +282,7 @@ def run(
                 execution.diverged = "the learnt command is not finite"
                 on_execution(execution)
                 raise DivergenceError(f"execution {j}: the learnt command is not finite")
+            execution.checks = limit_checks(limits, checked, r, execution.r_next, path.q[0])
         on_execution(execution)
         done.append(execution)
         if execution.r_next is not None:

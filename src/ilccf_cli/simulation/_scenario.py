@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from ilccf_cli.config import LoadedExperiment, check_joint_count
 from ilccf_cli.errors import InputError
 from ilccf_cli.path import DesiredPath, build_path, circle_from, contour_task, scurve
-from ilccf_cli.robot import Robot, load_model, perturbed_model
+from ilccf_cli.robot import JointLimits, Robot, load_model, perturbed_model
 
 FloatArray = NDArray[np.float64]
 
@@ -58,6 +58,54 @@ def check_dynamics(robot: Robot, q: FloatArray, rng: np.random.Generator) -> Non
             raise InputError(f"RNEA differs from M a + C + G at path sample {k}")
 
 
+_LIMIT_FIELDS = (
+    ("lower", "lower_rad", "lower position limit"),
+    ("upper", "upper_rad", "upper position limit"),
+    ("velocity", "velocity_rad_s", "velocity limit"),
+    ("effort", "effort_nm", "effort limit"),
+)
+
+
+def joint_limits(
+    loaded: LoadedExperiment, model_limits: JointLimits, names: tuple[str, ...]
+) -> JointLimits:
+    """The URDF's limits with the robot TOML's ``[limits]`` applied, checked joint by joint.
+
+    Raises InputError for a ``[limits]`` list without one entry per joint, a lower limit not below
+    the upper one, or a velocity or effort limit that is not positive (URDFs often write
+    ``effort="0"`` for "unknown": such a joint needs a ``[limits]`` entry, ``inf`` for none).
+    """
+    config = loaded.robot.limits
+    values: dict[str, float | list[float] | None] = {}
+    for key, field, _ in _LIMIT_FIELDS:
+        value = getattr(config, field)
+        if isinstance(value, list) and len(value) != len(names):
+            where = loaded.line_of(loaded.robot_file, ("limits", field))
+            raise InputError(
+                f"{where}: field 'limits.{field}': expected {len(names)} entries (one per joint "
+                f"of {loaded.urdf_file.name}) or one number, found {len(value)}"
+            )
+        values[key] = value
+    limits = model_limits.overridden(**values)
+    for key, field, what in _LIMIT_FIELDS[2:]:
+        bad = np.flatnonzero(~(getattr(limits, key) > 0.0))
+        if bad.size:
+            j = int(bad[0])
+            raise InputError(
+                f"{loaded.urdf_file}: joint '{names[j]}': expected a positive {what}, found "
+                f"{getattr(limits, key)[j]:g}; set limits.{field} in {loaded.robot_file} "
+                f"(inf for none)"
+            )
+    bad = np.flatnonzero(~(limits.lower < limits.upper))
+    if bad.size:
+        j = int(bad[0])
+        raise InputError(
+            f"{loaded.robot_file}: joint '{names[j]}': expected a lower position limit below the "
+            f"upper one, found [{limits.lower[j]:g}, {limits.upper[j]:g}]"
+        )
+    return limits
+
+
 def build_scenario(loaded: LoadedExperiment) -> Scenario:
     """Load the URDF, build true and nominal robots, sample the path and check it."""
     robot_cfg, path_cfg = loaded.robot, loaded.path
@@ -67,12 +115,15 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
     except InputError as exc:
         raise InputError(f"{loaded.urdf_file}: {exc}") from None
     check_joint_count(loaded, true_robot.m)
+    limits = joint_limits(loaded, true_robot.limits, true_robot.joint_names)
+    true_robot = Robot(model, robot_cfg.tool_frame, limits)
     u = robot_cfg.uncertainty
     if u.rule == "none":
-        nominal_robot = Robot(model.copy(), robot_cfg.tool_frame)
+        nominal_robot = Robot(model.copy(), robot_cfg.tool_frame, limits)
     else:
         rng = np.random.default_rng(u.seed)
-        nominal_robot = Robot(perturbed_model(model, u.rule, u.delta, rng), robot_cfg.tool_frame)
+        nominal = perturbed_model(model, u.rule, u.delta, rng)
+        nominal_robot = Robot(nominal, robot_cfg.tool_frame, limits)
 
     ts = path_cfg.sample_time_s
     learning_rate = 1.0 / ts

@@ -3,7 +3,9 @@
 from ilccf_cli.storage._hdf5 import (
     DATASETS,
     FORMAT,
+    LIMIT_UNITS,
     METRICS,
+    PATH_UNITS,
     RunWriter,
     StoredExecution,
     StoredRun,
@@ -14,7 +16,9 @@ from ilccf_cli.storage._hdf5 import (
 __all__ = [
     "DATASETS",
     "FORMAT",
+    "LIMIT_UNITS",
     "METRICS",
+    "PATH_UNITS",
     "RunWriter",
     "check_writable",
     "StoredExecution",

@@ -6,8 +6,10 @@ Layout (also in the README)::
                                    status (running | complete | diverged | interrupted | failed),
                                    message,
                                    config_files (JSON {path: TOML/URDF text})
-    /path                   time (T+1,) s, P (T+1, 3) m, tangent (T+1, 3), q (T+1, m) rad;
-                            attrs: center_m, radius_m, normal, tool_axis, q6_rad, joint_names
+    /path                   datasets time (T+1,) s, P (T+1, 3) m, tangent (T+1, 3), q (T+1, m)
+                            rad, center_m (3,) m, normal (3,), tool_axis (3,), each with `unit`;
+                            attrs: radius_m, q6_rad, joint_names
+    /limits                 datasets lower, upper (m,) rad, velocity (m,) rad/s, effort (m,) N m
     /executions/<j>         j = 0 is the baseline; datasets below; attrs: index, kind, metrics,
                             diverged, fallback_count
 """
@@ -38,6 +40,7 @@ DATASETS: dict[str, tuple[str, str]] = {
     "q": ("rad", "k = 0..T"),
     "qdot": ("rad/s", "k = 0..T"),
     "tau": ("N m", "k = 0..T-1"),
+    "tau_demand": ("N m", "k = 0..T-1"),
     "eps": ("m^2, m, 1, 1, rad[, m]", "k = 1..T"),
     "theta": ("1", "k = 1..T"),
     "e_position": ("mm", "k = 1..T"),
@@ -49,6 +52,17 @@ DATASETS: dict[str, tuple[str, str]] = {
     "firing": ("1", "k = 1..T"),
     "fallback": ("bool", "k = 1..T"),
 }
+#: name -> unit of the /path and /limits datasets.
+PATH_UNITS: dict[str, str] = {
+    "time": "s",
+    "P": "m",
+    "tangent": "1",
+    "q": "rad",
+    "center_m": "m",
+    "normal": "1",
+    "tool_axis": "1",
+}
+LIMIT_UNITS: dict[str, str] = {"lower": "rad", "upper": "rad", "velocity": "rad/s", "effort": "N m"}
 METRICS = ("rms_position_mm", "max_position_mm", "rms_orientation_rad", "max_orientation_rad")
 
 
@@ -86,7 +100,13 @@ class RunWriter:
     records the final status (or removes the file if no execution was written).
     """
 
-    def __init__(self, file: Path, attrs: dict[str, Any], path_group: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        file: Path,
+        attrs: dict[str, Any],
+        path_group: dict[str, Any],
+        limits: dict[str, NDArray[Any]] | None = None,
+    ) -> None:
         check_writable(file)
         if file.is_symlink():
             file = file.resolve()  # write the run where the link points, keep the link
@@ -101,12 +121,14 @@ class RunWriter:
                 f"{file}: cannot create the run file ({exc.strerror or exc})"
             ) from None
         try:
-            self._write_header(attrs, path_group)
+            self._write_header(attrs, path_group, limits or {})
         except BaseException:
             self.discard()
             raise
 
-    def _write_header(self, attrs: dict[str, Any], path_group: dict[str, Any]) -> None:
+    def _write_header(
+        self, attrs: dict[str, Any], path_group: dict[str, Any], limits: dict[str, NDArray[Any]]
+    ) -> None:
         for key, value in attrs.items():
             self._h5.attrs[key] = value
         self._h5.attrs["format"] = FORMAT
@@ -116,9 +138,15 @@ class RunWriter:
         group = self._h5.create_group("path")
         for key, value in path_group.items():
             if isinstance(value, np.ndarray) and value.ndim >= 1 and value.dtype != object:
-                group.create_dataset(key, data=value)
+                ds = group.create_dataset(key, data=value)
+                ds.attrs["unit"] = PATH_UNITS.get(key, "")
             else:
                 group.attrs[key] = value
+        if limits:
+            group = self._h5.create_group("limits")
+            for key, value in limits.items():
+                group.create_dataset(key, data=np.asarray(value, dtype=float))
+                group[key].attrs["unit"] = LIMIT_UNITS[key]
         self._h5.create_group("executions")
         self._h5.flush()
 
