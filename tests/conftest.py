@@ -40,8 +40,11 @@ def paper_path(robot: Robot) -> DesiredPath:
 def standard_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Every standard scenario of configs/experiments, learnt once in one `ilccf learn` call.
 
-    Also a copy of Case 1 with an ideal measurement (`case1_ideal`). Returns name -> run file; the
-    exit code and output of the call are under the keys "_code" and "_output" of `.meta`.
+    Also a copy of Case 1 with an ideal measurement (`case1_ideal`), and copies of Cases 3 and 6
+    on robots without limits (`case3_unlimited`, `case6_unlimited`: the drives never saturate),
+    which keep the findings about the learning law itself (Sugeno fallbacks, F4) visible where
+    the real drives would saturate first. Returns name -> run file; the exit code and output of
+    the call are in STANDARD_META.
     """
     from typer.testing import CliRunner
 
@@ -52,7 +55,10 @@ def standard_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     ideal = text.split("\n[measurement]")[0].replace('"../', f'"{CONFIGS}/')
     ideal = ideal.replace('name = "case1_fixed_rho025"', 'name = "case1_ideal"')
     (folder / "case1_ideal.toml").write_text(ideal)
-    experiments = sorted((CONFIGS / "experiments").glob("*.toml")) + [folder / "case1_ideal.toml"]
+    extra = [folder / "case1_ideal.toml"]
+    for case, robot in (("case3_ilccfu", "ra610"), ("case6_ilccfi_noisy", "ra610_uncertain")):
+        extra.append(unlimited_copy(CONFIGS / f"experiments/{case}.toml", robot, folder))
+    experiments = sorted((CONFIGS / "experiments").glob("*.toml")) + extra
     runner = CliRunner()
     result = runner.invoke(app, ["learn", *map(str, experiments), "-d", str(folder / "runs")])
     runs = {path.stem: path for path in sorted((folder / "runs").glob("*.h5"))}
@@ -61,3 +67,30 @@ def standard_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 STANDARD_META: dict[str, object] = {}
+
+UNLIMITED = """
+[limits]
+lower_rad = -inf
+upper_rad = inf
+velocity_rad_s = inf
+effort_nm = inf
+"""
+
+
+def unlimited_copy(experiment: Path, robot: str, folder: Path) -> Path:
+    """A copy of ``experiment`` in ``folder`` on a copy of ``robot`` without joint limits.
+
+    Named ``<case>_unlimited`` (the part of the experiment's name before the first ``_`` + the
+    suffix): the drives never saturate and no command is out of limits.
+    """
+    robot_text = (CONFIGS / f"robots/{robot}.toml").read_text()
+    robot_text = robot_text.replace('urdf = "', f'urdf = "{CONFIGS}/robots/')
+    robot_file = folder / f"{robot}_unlimited.toml"
+    robot_file.write_text(robot_text + UNLIMITED)
+    name = experiment.stem.split("_")[0] + "_unlimited"
+    text = experiment.read_text().replace('"../', f'"{CONFIGS}/')
+    text = text.replace(f'"{CONFIGS}/robots/{robot}.toml"', f'"{robot_file}"')
+    text = text.replace(f'name = "{experiment.stem}"', f'name = "{name}"')
+    out = folder / f"{name}.toml"
+    out.write_text(text)
+    return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -88,14 +89,15 @@ def test_case2_is_slow_at_least_three_times_case1_best(runs) -> None:
 
 
 def test_paper_design_trips_the_guard_and_keeps_the_baseline(tmp_path: Path) -> None:
-    # SPEC F1 + F2 on the robot: the first learnt command drives joint_2 out of its limits.
+    # SPEC F1 + F2 on the robot: the first learnt command drives a joint out of its limits (with
+    # the drives saturating at their effort limits it is joint_3; without limits, joint_2).
     out = tmp_path / "paper.h5"
     code, output = learn("case1_paper_design", out)
     assert code == 3, output
     text = " ".join(output.split())
-    assert "case1_paper_design: diverged: execution 1: joint_2 left its limits" in text
+    assert re.search(r"case1_paper_design: diverged: execution 1: joint_\d left its limits", text)
     run = read_run(out)
-    assert run.attrs["status"] == "diverged" and "joint_2" in run.attrs["message"]
+    assert run.attrs["status"] == "diverged" and "left its limits" in run.attrs["message"]
     assert [e.index for e in run.executions] == [0]  # the completed baseline stays readable
     assert run.executions[0].signal("e_position").shape == (1792,)
 
@@ -175,6 +177,7 @@ def test_run_file_layout(runs) -> None:
             "q": (T + 1, 6),
             "qdot": (T + 1, 6),
             "tau": (T, 6),
+            "tau_demand": (T, 6),
             "eps": (T, 6),
             "theta": (T, 6),
             "e_position": (T,),
@@ -190,6 +193,16 @@ def test_run_file_layout(runs) -> None:
         np.testing.assert_array_equal(group["r"][()], h5["executions/2/r_next"][()])
         np.testing.assert_array_equal(group["theta"][()][:, :5], 0.25)
         np.testing.assert_array_equal(group["theta"][()][:, 5], 1.0)  # Theta_t = 1 (R2)
+        # /path: every array a dataset with its unit (README); /limits: the URDF's limits
+        units = {"time": "s", "P": "m", "tangent": "1", "q": "rad", "center_m": "m"}
+        units |= {"normal": "1", "tool_axis": "1"}
+        for name, unit in units.items():
+            assert isinstance(h5["path"][name], h5py.Dataset), name
+            assert h5["path"][name].attrs["unit"] == unit, name
+        np.testing.assert_array_equal(h5["limits/effort"][()], [2000, 2000, 1000, 500, 500, 200])
+        np.testing.assert_array_equal(h5["limits/velocity"][()], [3, 3, 3, 5, 5, 8])
+        assert h5["limits/effort"].attrs["unit"] == "N m"
+        assert group.attrs["admissible"] and group.attrs["saturated_samples"] == 0
 
 
 def test_same_config_gives_bit_identical_runs(runs, tmp_path: Path) -> None:

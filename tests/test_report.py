@@ -64,7 +64,14 @@ def write_synthetic(file: Path, regulator: str = "fuzzy-independent", local: boo
         "normal": np.array([0.0, 0.0, 1.0]),
         "tool_axis": np.array([0.0, 0.0, -1.0]),
     }
-    writer = RunWriter(file, attrs, path_group)
+    m = 6
+    limits = {
+        "lower": np.full(m, -3.0),
+        "upper": np.full(m, 3.0),
+        "velocity": np.full(m, 3.0),
+        "effort": np.full(m, 1.5),
+    }
+    writer = RunWriter(file, attrs, path_group, limits)
     for j, (a, b) in POSITION.items():
         e_pos = np.tile([a, b], T // 2)
         fallback = np.zeros(T, dtype=bool)
@@ -77,7 +84,18 @@ def write_synthetic(file: Path, regulator: str = "fuzzy-independent", local: boo
             "e_orientation": np.full(T, ORIENTATION[j]),
             "theta": theta,
             "fallback": fallback,
+            "e_position_true": 2.0 * e_pos,
+            "e_orientation_true": np.full(T, 3.0 * ORIENTATION[j]),
+            "r": np.zeros((T, m)),
+            "r_next": np.full((T, m), 0.01 * (j + 1)),
+            "tau_demand": np.zeros((T, m)),
+            "qdot": np.zeros((T + 1, m)),
         }
+        if j == 1:  # two samples of joint 1 saturate (2.0 > 1.5 N m)
+            datasets["tau_demand"][:2, 0] = [2.0, -2.0]
+        if j == 2:  # a command outside [-3, 3] and a speed above 3 rad/s
+            datasets["r"][3, 2] = 5.0
+            datasets["qdot"][4, 1] = 10.0
         if local:
             flags = np.zeros(T, dtype=bool)
             flags[: LOCAL.get(j, 0)] = True
@@ -156,10 +174,38 @@ def test_report_json_has_exactly_the_specified_keys(synthetic: Path) -> None:
     document = json.loads(stdout)
     assert set(document) == {"runs"}
     (run,) = document["runs"]
-    assert set(run) == {"name", "file", "executions", "best"}
+    assert set(run) == {
+        "name",
+        "file",
+        "status",
+        "best_chosen_by",
+        "admissible",
+        "inadmissible_executions",
+        "executions",
+        "best",
+    }
     assert run["name"] == "synthetic" and run["file"] == str(synthetic)
-    assert [set(e) for e in run["executions"]] == [METRIC_KEYS] * 3
-    assert set(run["best"]) == METRIC_KEYS
+    keys = METRIC_KEYS | {f"{k}_true" for k in METRIC_KEYS - {"index"}} | CHECK_KEYS
+    assert [set(e) for e in run["executions"]] == [keys] * 3
+    assert set(run["best"]) == keys
+    assert run["best_chosen_by"] == "measured"
+
+
+def test_report_json_true_errors_and_admissibility_come_from_the_signals(synthetic: Path) -> None:
+    code, stdout, output = report(synthetic, "--json")
+    assert code == 0, output
+    run = json.loads(stdout)["runs"][0]
+    base, first, second = run["executions"]
+    assert base["max_position_mm_true"] == 2.0 * base["max_position_mm"]
+    assert first["rms_orientation_rad_true"] == pytest.approx(3.0 * first["rms_orientation_rad"])
+    assert base["admissible"] and base["saturated_samples"] == 0
+    assert first["saturated_samples"] == 2
+    assert first["saturated_samples_per_joint"] == [2, 0, 0, 0, 0, 0]
+    assert first["max_tau_demand_nm"][0] == 2.0 and first["max_effort_ratio"] == 2.0 / 1.5
+    assert second["command_outside_samples"] == 1 and second["velocity_samples"] == 1
+    assert second["command_outside_samples_per_joint"] == [0, 0, 1, 0, 0, 0]
+    assert first["max_update_rad"] == pytest.approx(0.02) and second["r0_drift_rad"] == 0.0
+    assert run["admissible"] is False and run["inadmissible_executions"] == [1, 2]
 
 
 def test_report_json_metrics_come_from_the_signals(synthetic: Path) -> None:
@@ -173,6 +219,21 @@ def test_report_json_metrics_come_from_the_signals(synthetic: Path) -> None:
     assert run["best"]["max_orientation_rad"] == pytest.approx(4e-4)
 
 
+CHECK_KEYS = {
+    "admissible",
+    "saturated_samples",
+    "saturated_samples_per_joint",
+    "max_tau_demand_nm",
+    "max_effort_ratio",
+    "velocity_samples",
+    "velocity_samples_per_joint",
+    "command_outside_samples",
+    "command_outside_samples_per_joint",
+    "max_update_rad",
+    "r0_drift_rad",
+}
+
+
 def test_report_table_shows_baseline_best_reduction_and_counts(synthetic: Path) -> None:
     code, stdout, output = report(synthetic)
     assert code == 0, output
@@ -183,6 +244,8 @@ def test_report_table_shows_baseline_best_reduction_and_counts(synthetic: Path) 
     assert "│ 10 │" in text and "│ 20 │" in text  # reduction factors
     assert "5 / 2" in text  # local divergence: total / at best
     assert "0.35355*" in text  # best marked in the per-execution table
+    assert "0.7071" in text  # the true RMS position error of the best iteration (2 x measured)
+    assert "no: 1-2" in text  # the executions that left the joint limits
 
 
 def test_report_shows_a_dash_for_missing_local_divergence(tmp_path: Path) -> None:
@@ -300,8 +363,8 @@ def test_report_of_every_standard_scenario(standard_runs: dict[str, Path]) -> No
     assert [run["file"] for run in document["runs"]] == [str(f) for f in files]
     for run in document["runs"]:
         assert run["executions"][0]["index"] == 0
-        if run["name"] == "case1_paper_design":
-            continue  # shows SPEC F1/F2: may stop before its first learning iteration
+        if run["status"] != "complete":
+            continue  # the paper design (F1/F2) and the runs whose saturating drives diverge
         best = run["best"]
         assert best is not None and best["index"] >= 1, run["name"]
         assert best["rms_position_mm"] < run["executions"][0]["rms_position_mm"], run["name"]

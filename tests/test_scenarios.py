@@ -45,7 +45,8 @@ def test_fuzzy_runs_store_the_firing_strength_of_every_rule(standard_runs) -> No
 
 
 def test_sugeno_fallback_samples_are_counted_and_stored(standard_runs) -> None:
-    run = read_run(standard_runs["case3_ilccfu"])
+    run = read_run(standard_runs["case3_unlimited"])  # all seven executions: no drive saturates
+    assert len(run.executions) == 7
     for e in run.executions:
         fallback = e.signal("fallback")
         assert e.attrs["fallback_count"] == int(fallback.sum())
@@ -54,7 +55,9 @@ def test_sugeno_fallback_samples_are_counted_and_stored(standard_runs) -> None:
 
 
 def test_noisy_cases_stay_bounded_and_above_the_measurement_floor(standard_runs) -> None:
-    for name in ("case5_fixed_rho030_noisy", "case6_ilccfi_noisy"):
+    # Case 6 as the learning law behaves without actuator limits: with them it saturates its
+    # drives in the first iteration (test_the_fuzzy_cases_saturate_their_drives...).
+    for name in ("case5_fixed_rho030_noisy", "case6_unlimited"):
         run = read_run(standard_runs[name])
         assert run.attrs["status"] == "complete"
         groups = executions(standard_runs[name])
@@ -102,9 +105,46 @@ def test_another_seed_gives_other_noise(tmp_path: Path) -> None:
 def test_case6_shows_finding_f4_local_divergence_grows_after_its_best(standard_runs) -> None:
     # README F4: the fuzzy rho(k) changes from sample to sample and feeds content above 45 Hz,
     # which learning through the 50 Hz filter amplifies. Regression check of that finding.
-    groups = executions(standard_runs["case6_ilccfi_noisy"])
+    # On the robot without limits: with them, the drives saturate before F4 shows.
+    groups = executions(standard_runs["case6_unlimited"])
     rms = [g.attrs["rms_position_mm"] for g in groups]
     best = int(np.argmin(rms))
     assert 0 < best < len(rms) - 1  # a best iteration, then growth
     local = [g.attrs["local_divergence_count"] for g in groups]
     assert local[-1] > 2 * local[best]
+
+
+def test_the_fuzzy_cases_saturate_their_drives_and_are_reported_inadmissible(standard_runs):
+    # Issue 9: the Theta steps of Cases 3 and 6 become command doublets (SPEC F7) whose torques
+    # exceed the URDF's effort limits. The drives saturate; the run says so per execution.
+    for name in ("case3_ilccfu", "case6_ilccfi_noisy"):
+        run = read_run(standard_runs[name])
+        base, first = run.executions[0].attrs, run.executions[1].attrs
+        assert base["admissible"] and base["saturated_samples"] == 0, name
+        assert not first["admissible"], name
+        assert first["saturated_samples"] > 0 and first["max_effort_ratio"] > 1.0, name
+        assert first["command_outside_samples"] > 0, name
+        tau = run.executions[1].signal("tau")
+        demand = run.executions[1].signal("tau_demand")
+        effort = h5py.File(standard_runs[name], "r")["limits/effort"][()]
+        assert np.all(np.abs(tau) <= effort)  # what the drive delivered stays within its limit
+        saturated = np.abs(demand) > effort
+        assert saturated.any(axis=1).sum() == first["saturated_samples"]
+        np.testing.assert_array_equal(
+            tau[saturated],
+            np.sign(demand[saturated]) * np.broadcast_to(effort, demand.shape)[saturated],
+        )
+
+
+def test_without_limits_the_fuzzy_cases_run_as_before_until_the_first_saturation(standard_runs):
+    # With every limit at inf the plant applies the demanded torque unchanged: the first
+    # executions, before any drive saturates with the URDF limits, are bit-identical.
+    for limited, unlimited in (
+        ("case3_ilccfu", "case3_unlimited"),
+        ("case6_ilccfi_noisy", "case6_unlimited"),
+    ):
+        a, b = executions(standard_runs[limited]), executions(standard_runs[unlimited])
+        for name in ("y", "q", "tau", "eps", "r_next"):
+            np.testing.assert_array_equal(a[0][name][()], b[0][name][()])
+        np.testing.assert_array_equal(b[1]["tau"][()], b[1]["tau_demand"][()])
+        assert not np.array_equal(a[1]["q"][()], b[1]["q"][()])  # saturation changed iteration 1
