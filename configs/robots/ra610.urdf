@@ -22,7 +22,8 @@
     link_6 flange    1 kg, a 0.04 m, l 0.032 m, axis y
   With computed torque the closed loop does not depend on these values when the nominal model is
   exact; they matter for the servo's sampled-data effects and for model uncertainty (SPEC section 5).
-  Effort and velocity limits are generous placeholders: the simulation does not saturate torques.
+  Effort and velocity limits are estimates for a 10 kg-payload arm (HIWIN publishes none): the
+  servo saturates its torque at the effort limit, and every run counts the samples beyond any limit.
 -->
 <robot name="ra610_1355">
   <link name="base_link"/>

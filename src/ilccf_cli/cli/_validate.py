@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -21,6 +21,7 @@ from ilccf_cli.learning import (
     surrogate_loop,
     zoh_loop,
 )
+from ilccf_cli.robot import JointLimits
 
 ExperimentArg = Annotated[
     Path, typer.Argument(help="Experiment TOML (configs/experiments/...).", show_default=False)
@@ -70,6 +71,7 @@ def validate(experiment: ExperimentArg) -> None:
             *(f"{z[j].real + 0.0:+.5f}" for z in zeros.values()),
         )
     console.print(joints)
+    console.print(_limits_table(robot.limits, robot.joint_names, path.q, ts))
 
     f = loaded.path.feedrate
     fr = path.feedrate
@@ -98,6 +100,31 @@ def validate(experiment: ExperimentArg) -> None:
         + (" (universes from the baseline)" if prepared.universes_from_baseline else "")
     )
     console.print("[green]valid[/]")
+
+
+def _limits_table(limits: JointLimits, names: tuple[str, ...], q: Any, ts: float) -> Table:
+    """Joint limits (URDF or the robot TOML's [limits]) beside what the desired path needs."""
+    table = Table(
+        title="Joint limits (URDF, or the robot TOML's \\[limits]) and the desired path",
+        caption="rad, rad/s, N m; |q̇_d|: the path's peak joint speed; the servo saturates its "
+        "torque at the effort limit, and a run counts the samples beyond any limit",
+    )
+    columns = ("joint", "q_d min", "q_d max", "lower", "upper", "|q̇_d|", "v lim", "effort")
+    for column in columns:
+        table.add_column(column, justify="right", no_wrap=True)
+    speed = np.max(np.abs(np.diff(q, axis=0)), axis=0) / ts
+    for j, name in enumerate(names):
+        table.add_row(
+            name,
+            f"{q[:, j].min():.4f}",
+            f"{q[:, j].max():.4f}",
+            f"{limits.lower[j]:.4f}",
+            f"{limits.upper[j]:.4f}",
+            f"{speed[j]:.3f}",
+            f"{limits.velocity[j]:g}",
+            f"{limits.effort[j]:g}",
+        )
+    return table
 
 
 @app.command()
