@@ -90,9 +90,18 @@ def _message(summary: RunSummary) -> str:
 
 
 def _new_table(title: str, columns: Sequence[str]) -> Table:
+    """A table whose first column (run names) folds and whose number columns never wrap.
+
+    On a terminal narrower than 100 columns run names fold at 14 characters, so that the numbers
+    keep their width at 80 columns.
+    """
     table = Table(title=title, title_justify="left")
+    name_width = 14 if console.width < 100 else None
     for i, header in enumerate(columns):
-        table.add_column(header, justify="left" if i == 0 else "right", overflow="fold")
+        if i == 0:
+            table.add_column(header, overflow="fold", max_width=name_width)
+        else:
+            table.add_column(header, justify="right", no_wrap=True)
     return table
 
 
@@ -158,6 +167,17 @@ def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> l
     return [position, orientation, truth, runs]
 
 
+def _per_execution_tables(
+    summaries: Sequence[RunSummary], labels: Sequence[str], quantity: str, width: int
+) -> list[Table]:
+    """The per-execution table in parts of as many runs as fit ``width`` columns."""
+    per_table = max(1, (width - 13) // 13)  # "execution" column; 10-character cells + borders
+    return [
+        _per_execution_table(summaries[i : i + per_table], labels[i : i + per_table], quantity)
+        for i in range(0, len(summaries), per_table)
+    ]
+
+
 def _per_execution_table(
     summaries: Sequence[RunSummary], labels: Sequence[str], quantity: str
 ) -> Table:
@@ -167,10 +187,11 @@ def _per_execution_table(
         else ("rms_orientation_rad", "rad", ".3e")
     )
     figure = 9 if quantity == "position" else 10
-    table = _new_table(
-        f"RMS {quantity} contour error per execution, {unit} (paper Figure {figure}; * best)",
-        ("execution", *labels),
-    )
+    title = f"RMS {quantity} contour error per execution, {unit} (paper Figure {figure}; * best)"
+    table = Table(title=title, title_justify="left")
+    table.add_column("execution", no_wrap=True)
+    for label in labels:  # names fold in the header, numbers never
+        table.add_column(label, justify="right", overflow="fold", min_width=10)
     last = max((e.index for s in summaries for e in s.executions), default=-1)
     for j in range(last + 1):
         row = ["baseline" if j == 0 else str(j)]
@@ -243,8 +264,9 @@ def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) 
         for s, label in zip(summaries, labels, strict=True):
             if s.status != "complete":
                 console.print(f"[yellow]{label}[/]: {s.status}: {_message(s)}")
-        console.print(_per_execution_table(summaries, labels, "position"))
-        console.print(_per_execution_table(summaries, labels, "orientation"))
+        for quantity in ("position", "orientation"):
+            for table in _per_execution_tables(summaries, labels, quantity, console.width):
+                console.print(table)
     if plots is not None:
         written = write_figures(plots, loaded, summaries, _positions(loaded, summaries))
         out = err_console if json_output else console

@@ -57,12 +57,21 @@ def _datasets(e: Execution) -> dict[str, Any]:
 
 def _summary(name: str, executions: list[Execution]) -> Table:
     table = Table(title=f"{name}: contour errors per execution")
-    columns = ["exec", "RMS pos mm", "true mm", "max pos mm", "RMS ori rad", "loc. div.", "adm."]
+    columns = [
+        "exec",
+        "RMS pos\nmm",
+        "true\nmm",
+        "max pos\nmm",
+        "RMS ori\nrad",
+        "loc.\ndiv.",
+        "adm.",
+    ]
     sugeno = any(e.fallback is not None and e.fallback.any() for e in executions)
     if sugeno:
-        columns.append("fallback")
-    for column in (*columns, "note"):
-        table.add_column(column, justify="right" if column != "note" else "left")
+        columns.append("fall-\nback")
+    for column in columns:
+        table.add_column(column, justify="right")
+    table.add_column("note")
     table.caption = (
         "measured: from the sensors' y (what learning sees); true: from the simulated q; best: "
         "the smallest measured RMS position error; loc. div.: samples whose position error "
@@ -103,7 +112,7 @@ def _joints(per_joint: Any) -> str:
 def _limits_table(name: str, executions: list[Execution]) -> Table:
     """Per execution: what it asked of the robot against the joint limits."""
     table = Table(title=f"{name}: against the joint limits")
-    columns = ("exec", "sat.", "joints", "|τ|/limit", "v > lim", "r out", "|Δr|", "r(0) drift")
+    columns = ("exec", "sat.", "joints", "|τ|/\nlimit", "v >\nlim", "r\nout", "|Δr|", "r(0)\ndrift")
     for column in columns:
         table.add_column(column, justify="right")
     table.caption = (
