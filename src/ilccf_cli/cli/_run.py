@@ -55,7 +55,7 @@ def _datasets(e: Execution) -> dict[str, Any]:
     return data
 
 
-def _summary(name: str, executions: list[Execution]) -> Table:
+def _summary(name: str, executions: list[Execution], learn: bool) -> Table:
     table = Table(title=f"{name}: contour errors per execution")
     columns = [
         "exec",
@@ -81,10 +81,10 @@ def _summary(name: str, executions: list[Execution]) -> Table:
     if sugeno:
         table.caption += "; fallback: samples where no Sugeno rule fired"
     learning = [e for e in executions if e.index > 0]
-    best = min(learning, key=lambda e: e.metrics["rms_position_mm"]) if learning else None
+    best = min(learning, key=lambda e: e.metrics["rms_position_mm"]) if learning and learn else None
     for e in executions:
         m = e.metrics
-        note = "baseline" if e.index == 0 else ("best" if e is best else "")
+        note = ("baseline" if e.index == 0 else ("best" if e is best else "")) if learn else ""
         if e.diverged:
             note = "[red]guard[/]"
         admissible = e.checks.get("admissible")
@@ -139,8 +139,8 @@ def _limits_table(name: str, executions: list[Execution]) -> Table:
     return table
 
 
-def _print_summary(name: str, done: list[Execution]) -> None:
-    console.print(_summary(name, done))
+def _print_summary(name: str, done: list[Execution], learn: bool) -> None:
+    console.print(_summary(name, done, learn))
     console.print(_limits_table(name, done))
     inadmissible = [e.index for e in done if e.checks and not e.checks["admissible"]]
     if inadmissible:
@@ -148,6 +148,13 @@ def _print_summary(name: str, done: list[Execution]) -> None:
             f"[red]not physically admissible:[/] execution(s) {ranges(inadmissible)} "
             "saturate a drive or leave the joint limits: their errors are not a result"
         )
+
+
+def _label(j: int, learn: bool) -> str:
+    """Progress label: baseline and learning iterations, or the executions of `simulate`."""
+    if not learn:
+        return f"execution {j}"
+    return "baseline   " if j == 0 else f"iteration {j}"
 
 
 def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> int:
@@ -212,7 +219,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         with Progress(*columns, console=console, transient=False) as progress:
             tasks = [
                 progress.add_task(
-                    "baseline   " if j == 0 else f"iteration {j}",
+                    _label(j, learn),
                     total=path.samples,
                     metrics="",
                     start=j == 0,
@@ -252,7 +259,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         message = f"{config.name}: diverged: {exc}"
         kept = writer.finish("diverged", message)
         if done:
-            _print_summary(config.name, done)
+            _print_summary(config.name, done, learn)
         console.print(f"kept {len(done)} execution(s) in {output}" if kept else "no file written")
         report_error(message, exc.exit_code)
         return exc.exit_code
@@ -268,7 +275,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         writer.finish("failed", "stopped by an error")
         raise
     writer.finish("complete")
-    _print_summary(config.name, done)
+    _print_summary(config.name, done, learn)
     console.print(f"wrote {output}")
     return 0
 
