@@ -41,9 +41,18 @@ def test_learn_runs_every_standard_scenario_in_one_call(runs) -> None:
     names = {path.stem for path in EXPERIMENTS.glob("*.toml")}
     assert names <= set(runs)
     code, output, _ = runs["_call"]
-    # The paper's design diverges (F1, F2): the call as a whole exits 3, every run file is kept.
-    assert code == 3 and "case1_paper_design: diverged" in " ".join(output.split())
+    text = " ".join(output.split())
+    # The paper's design diverges (F1, F2) as its config expects: a note, not a failure.
+    assert "note: case1_paper_design: diverged" in text and 'expect = "diverges"' in text
     assert read_run(runs["case1_paper_design"][2]).attrs["status"] == "diverged"
+    # The call exits 3 exactly when a run that was not expected to diverge did.
+    unexpected = [
+        name
+        for name in names
+        if read_run(runs[name][2]).attrs["status"] == "diverged"
+        and 'expect = "diverges"' not in (EXPERIMENTS / f"{name}.toml").read_text()
+    ]
+    assert code == (3 if unexpected else 0), unexpected
 
 
 def rms(file: Path) -> list[float]:
@@ -93,7 +102,7 @@ def test_paper_design_trips_the_guard_and_keeps_the_baseline(tmp_path: Path) -> 
     # the drives saturating at their effort limits it is joint_3; without limits, joint_2).
     out = tmp_path / "paper.h5"
     code, output = learn("case1_paper_design", out)
-    assert code == 3, output
+    assert code == 0, output  # expect = "diverges": the divergence is what it shows
     text = " ".join(output.split())
     assert re.search(r"case1_paper_design: diverged: execution 1: joint_\d left its limits", text)
     run = read_run(out)
@@ -284,3 +293,15 @@ def test_output_onto_a_fifo_is_refused(tmp_path: Path) -> None:
     code, output = learn("case1_fixed_rho025", fifo)
     assert code == 2 and "exists and is not a regular file" in " ".join(output.split())
     assert fifo.is_fifo()
+
+
+def test_an_expected_divergence_that_does_not_happen_is_noted(tmp_path: Path) -> None:
+    exp = tmp_path / "expected.toml"
+    text = (EXPERIMENTS / "case1_fixed_rho025.toml").read_text().replace('"../', f'"{CONFIGS}/')
+    text = text.replace("iterations = 6", "iterations = 1").replace(
+        "seed = 0", 'seed = 0\nexpect = "diverges"'
+    )
+    exp.write_text(text)
+    result = runner.invoke(app, ["learn", str(exp), "-o", str(tmp_path / "e.h5")])
+    assert result.exit_code == 0, result.output
+    assert "was expected to diverge" in " ".join(result.output.split())

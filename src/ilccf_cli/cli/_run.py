@@ -261,6 +261,9 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         if done:
             _print_summary(config.name, done, learn)
         console.print(f"kept {len(done)} execution(s) in {output}" if kept else "no file written")
+        if learn and config.expect == "diverges":
+            console.print(f'[yellow]note:[/] {message} (as expected: expect = "diverges")')
+            return 0
         report_error(message, exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt:
@@ -277,6 +280,11 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
     writer.finish("complete")
     _print_summary(config.name, done, learn)
     console.print(f"wrote {output}")
+    if learn and config.expect == "diverges":
+        console.print(
+            f'[yellow]note:[/] {config.name} was expected to diverge (expect = "diverges") '
+            "and did not"
+        )
     return 0
 
 

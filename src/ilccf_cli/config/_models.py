@@ -359,6 +359,12 @@ class ExperimentConfig(Strict):
     robot: str = Field(description="Robot TOML, relative to this file.")
     path: str = Field(description="Path TOML, relative to this file.")
     seed: int = Field(default=0, ge=0, description="Seed of everything random.")
+    expect: Literal["converges", "diverges"] = Field(
+        default="converges",
+        description="What the experiment is meant to show: 'diverges' for a run that shows a "
+        "failure on purpose (the paper design, F1/F2). Its divergence then exits 0 with a note; "
+        "an unexpected divergence exits 3.",
+    )
     learning: Learning = Field(description="Learning design and iterations.")
     regulator: RegulatorRef = Field(description="How Theta is chosen.")
     simulation: SimulationConfig = Field(
