@@ -214,7 +214,12 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         "velocity": limits.velocity,
         "effort": limits.effort,
     }
-    writer = RunWriter(output, attrs, path_group, limit_group)  # cleans up if it fails
+    labels = {
+        "joint": list(scenario.true_robot.joint_names),
+        "component": list(task.components(design.tangential if design else False)),
+        "rule": list(regulator.rule_names) if regulator else [],
+    }
+    writer = RunWriter(output, attrs, path_group, limit_group, labels)  # cleans up if it fails
     try:
         with Progress(*columns, console=console, transient=False) as progress:
             tasks = [

@@ -63,6 +63,21 @@ PATH_UNITS: dict[str, str] = {
     "tool_axis": "1",
 }
 LIMIT_UNITS: dict[str, str] = {"lower": "rad", "upper": "rad", "velocity": "rad/s", "effort": "N m"}
+#: Second axis of the (samples, columns) datasets: the name of its dimension scale.
+COLUMN_AXES: dict[str, str] = {
+    "r": "joint",
+    "y": "joint",
+    "q": "joint",
+    "qdot": "joint",
+    "tau": "joint",
+    "tau_demand": "joint",
+    "r_next": "joint",
+    "eps": "component",
+    "theta": "component",
+    "firing": "rule",
+}
+#: Sample range of a dataset (its ``samples`` attribute) -> the time axis it lies on.
+TIME_AXES = {"k = 0..T": "time", "k = 0..T-1": "time_command", "k = 1..T": "time_error"}
 METRICS = ("rms_position_mm", "max_position_mm", "rms_orientation_rad", "max_orientation_rad")
 
 
@@ -106,7 +121,9 @@ class RunWriter:
         attrs: dict[str, Any],
         path_group: dict[str, Any],
         limits: dict[str, NDArray[Any]] | None = None,
+        labels: dict[str, list[str]] | None = None,
     ) -> None:
+        self._labels = labels or {}
         check_writable(file)
         if file.is_symlink():
             file = file.resolve()  # write the run where the link points, keep the link
@@ -154,7 +171,8 @@ class RunWriter:
         """Write execution ``index`` with its datasets and attributes, then flush.
 
         The group is written as ``executions/_writing`` and renamed when complete, so an
-        interruption in the middle leaves no execution without its metrics.
+        interruption in the middle leaves no execution without its metrics. The signals' axes
+        get HDF5 dimension scales (:meth:`_scales`).
         """
         executions = self._h5["executions"]
         if "_writing" in executions:
@@ -165,6 +183,7 @@ class RunWriter:
             unit, samples = DATASETS[name]
             ds.attrs["unit"] = unit
             ds.attrs["samples"] = samples
+        self._scales(group)
         for key, value in attrs.items():
             group.attrs[key] = value
         executions.move("_writing", str(index))
@@ -177,6 +196,40 @@ class RunWriter:
                     f"{self.file}: cannot write the run file ({exc.strerror})"
                 ) from None
         self.count += 1
+
+    def _scales(self, group: h5py.Group) -> None:
+        """Attach dimension scales to every signal of an execution group.
+
+        Time axes: ``time`` (k = 0..T, the ``time`` dataset itself), ``time_command`` (k =
+        0..T-1) and ``time_error`` (k = 1..T), in s; column axes: ``joint``, ``component`` and
+        ``rule`` with the names as values (the ``labels`` given to the writer). xarray (h5netcdf)
+        and HDFView then label the axes by name.
+        """
+        time = group["time"][()]
+        scales: dict[str, h5py.Dataset] = {}
+        for name, values in (
+            ("time", None),
+            ("time_command", time[:-1]),
+            ("time_error", time[1:]),
+            *((axis, labels) for axis, labels in self._labels.items()),
+        ):
+            if values is None:
+                ds = group["time"]
+            elif isinstance(values, list):
+                ds = group.create_dataset(name, data=np.array(values, dtype=h5py.string_dtype()))
+            else:
+                ds = group.create_dataset(name, data=values)
+                ds.attrs["unit"] = "s"
+            ds.make_scale(name)
+            scales[name] = ds
+        for name in DATASETS:
+            if name == "time" or name not in group:
+                continue
+            ds = group[name]
+            ds.dims[0].attach_scale(scales[TIME_AXES[DATASETS[name][1]]])
+            axis = COLUMN_AXES.get(name)
+            if ds.ndim == 2 and axis in scales and ds.shape[1] == len(scales[axis]):
+                ds.dims[1].attach_scale(scales[axis])
 
     def set_root(self, key: str, value: Any) -> None:
         """Set a root attribute (for values known only once the run has started)."""
