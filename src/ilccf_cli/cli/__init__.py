@@ -6,6 +6,7 @@ from ilccf_cli.cli._app import app
 def _register() -> None:
     # Each command module registers itself on `app` when imported.
     from ilccf_cli.cli import (  # noqa: F401
+        _analyze,  # noqa: F401
         _fuzzy,  # noqa: F401
         _report,
         _run,

@@ -4,6 +4,19 @@ Pure numpy/scipy: arrays and frozen loops in, arrays out. Signals are shaped (sa
 components); the lifted index convention is written in :mod:`ilccf_cli.learning._lifted`.
 """
 
+from ilccf_cli.learning._analysis import (
+    JointLearning,
+    LiftedFigures,
+    Operator,
+    Rational,
+    ZeroPhase,
+    bands_above,
+    inverse_series,
+    learning_filter,
+    lifted_figures,
+    loop_filter,
+    markov_sequence,
+)
 from ilccf_cli.learning._lifted import (
     error_transition,
     lifted_gains,
@@ -24,6 +37,17 @@ from ilccf_cli.learning._online import StateSpaceLearner, TruncatedLearner
 
 __all__ = [
     "DiscreteLoop",
+    "JointLearning",
+    "LiftedFigures",
+    "Operator",
+    "Rational",
+    "ZeroPhase",
+    "bands_above",
+    "inverse_series",
+    "learning_filter",
+    "lifted_figures",
+    "loop_filter",
+    "markov_sequence",
     "StateSpaceLearner",
     "TruncatedLearner",
     "continuous_loop",

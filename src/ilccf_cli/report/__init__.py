@@ -1,5 +1,6 @@
 """Report: the paper's tables and figures from run files, and the timing of the online work."""
 
+from ilccf_cli.report._analysis_figure import analysis_figure
 from ilccf_cli.report._figures import timing_figure, write_figures
 from ilccf_cli.report._read import (
     ExecutionData,
@@ -35,6 +36,7 @@ __all__ = [
     "RunSummary",
     "TimingInputs",
     "TimingSamples",
+    "analysis_figure",
     "best_iteration",
     "execution_metrics",
     "load_run",

@@ -1,0 +1,155 @@
+"""``ilccf analyze``: predict convergence, robustness and noise gain of an experiment's learning."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from ilccf_cli.cli._app import app, console, err_console, handle_errors
+from ilccf_cli.cli._prepare import prepare
+from ilccf_cli.config import load_experiment
+from ilccf_cli.errors import InputError
+from ilccf_cli.report import analysis_figure
+from ilccf_cli.simulation._prediction import RHO_LABELS, AnalysisResult, analyze
+from ilccf_cli.storage import check_writable
+
+ExperimentArg = Annotated[Path, typer.Argument(help="Experiment TOML file.", show_default=False)]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document.")]
+PlotOpt = Annotated[
+    Path | None,
+    typer.Option("--plot", help="Write the convergence plot (factor against frequency) to a PNG."),
+]
+WindowOpt = Annotated[
+    int, typer.Option("--window", min=10, max=2000, help="Lifted window, samples.")
+]
+
+_HELP = (
+    "Predict whether the experiment's learning converges, how fast, and how much measurement "
+    "noise it pumps into the commands.\n\n"
+    "Simulates the baseline execution only (for the path's error and the mean rho), then per "
+    "joint: the factor |Q (1 - (1 - rho) F P/P^)| of the error per iteration from 0 Hz to "
+    "Nyquist at rho_min, mean rho and rho_max (F the measurement filter, P the true loop, P^ "
+    "the design model as truncated), its bands above 1; the lifted error-propagation matrix "
+    "over a window (spectral radius, induced 2-norm); the RMS update that the measurement alone "
+    "produces (noise gain); the predicted RMS position error of the next iterations; a verdict."
+)
+
+
+def _bands(bands: list[tuple[float, float]]) -> str:
+    if not bands:
+        return "—"
+    a, b = bands[0]
+    return f"{a:.0f}–{b:.0f}" + (f" +{len(bands) - 1}" if len(bands) > 1 else "")
+
+
+def _table(result: AnalysisResult) -> Table:
+    rhos = result.rhos
+    table = Table(
+        title=f"{result.name}: error factor per iteration, per joint",
+        title_justify="left",
+        caption=f"band: weighted by the baseline's error spectrum · lifted over "
+        f"{result.window} samples · noise: RMS update from the measurement alone, rad/iteration",
+    )
+    for header in ("joint", "ρ", "band", "max @ Hz", "> 1 (Hz)", "ρ(E)", "‖E‖₂", "noise"):
+        table.add_column(header, justify="left" if header == "joint" else "right", no_wrap=True)
+    # one row per distinct ρ (a fixed regulator has one)
+    labels = [
+        x for i, x in enumerate(RHO_LABELS) if rhos[x] not in [rhos[y] for y in RHO_LABELS[:i]]
+    ]
+    for joint in result.joints:
+        for n, label in enumerate(labels):
+            r = joint.per_rho[label]
+            table.add_row(
+                joint.name if n == 0 else "",
+                f"{r.rho:.3g}",
+                f"{r.factor_error_band:.3g}",
+                f"{r.factor_max:.3g} @ {r.factor_max_hz:.0f}",
+                _bands(r.bands_above_1_hz),
+                f"{r.lifted.spectral_radius:.3f}",
+                f"{r.lifted.norm_2:.3g}",
+                f"{joint.noise_rms_rad:.2g}" if n == 0 else "",
+                end_section=n == len(labels) - 1 and len(labels) > 1,
+            )
+    return table
+
+
+@app.command("analyze", help=_HELP)
+@handle_errors
+def analyze_command(
+    experiment: ExperimentArg,
+    json_output: JsonOpt = False,
+    plot: PlotOpt = None,
+    window: WindowOpt = 200,
+) -> None:
+    """Predict convergence and noise gain of the experiment's learning (see ``_HELP``)."""
+    if plot is not None and plot.suffix.lower() != ".png":
+        raise InputError(f"--plot {plot}: expected a .png file name")
+    if plot is not None:
+        check_writable(plot)
+    prepared = prepare(load_experiment(experiment))
+    config = prepared.loaded.config
+    say = err_console if json_output else console
+    say.print(f"{config.name}: simulating the baseline execution, then analysing…")
+    result = analyze(
+        prepared.scenario,
+        config,
+        prepared.design,
+        prepared.regulator,
+        prepared.settings(1, True),
+        prepared.measurement(),
+        window=window,
+    )
+    if json_output:
+        typer.echo(json.dumps(result.document(), indent=2))
+    else:
+        n_e = result.n_e if result.n_e is not None else "∞ (untruncated)"
+        console.print(
+            f"design [bold]{result.design}[/] on {result.design_model}, N_e {n_e}; true loop: "
+            f"{result.true_loop}; measurement filter: {result.measurement_filter}"
+        )
+        console.print(_table(result))
+        console.print(
+            f"error band (99 % of the baseline's joint-space contour error): 0–"
+            f"{result.error_band_hz:.1f} Hz; ρ_min {result.rhos['rho_min']:.3g}, mean "
+            f"{result.rhos['rho_mean']:.3g}, ρ_max {result.rhos['rho_max']:.3g}"
+        )
+        ratios = " → ".join(f"{x:.4g}" for x in result.predicted_rms_position_mm)
+        console.print(
+            f"predicted RMS position contour error (mm, at the mean ρ): "
+            f"{result.baseline_rms_position_mm:.4g} → {ratios}"
+        )
+        for note in result.notes:
+            console.print(f"[yellow]note[/]: {note}")
+        style = "green" if result.verdict.startswith("converges monotonically") else "red"
+        if result.verdict.startswith("converges,"):
+            style = "yellow"
+        console.print(f"verdict: [bold {style}]{result.verdict}[/] ({result.verdict_detail})")
+        console.print(f"analysis took {result.elapsed_s:.2f} s")
+    if plot is not None:
+        _plot(plot, result)
+        say.print(f"wrote {plot}")
+
+
+def _plot(out: Path, result: AnalysisResult) -> None:
+    """Hand the result's curves to the figure (which imports matplotlib)."""
+    bands = [
+        band
+        for joint in result.joints
+        for r in joint.per_rho.values()
+        for band in r.bands_above_1_hz
+    ]
+    title = f"{result.name}: design {result.design}, verdict: {result.verdict}"
+    analysis_figure(
+        out,
+        title,
+        result.f_hz,
+        {joint.name: joint.factor for joint in result.joints},
+        bands,
+        result.spectrum_hz,
+        {joint.name: joint.error_amplitude_rad for joint in result.joints},
+        result.error_band_hz,
+    )

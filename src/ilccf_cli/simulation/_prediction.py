@@ -1,0 +1,557 @@
+"""Predict convergence, robustness and noise gain of an experiment's learning before running it.
+
+What is modelled (per joint, see :mod:`ilccf_cli.learning._analysis` for the factor (*)):
+
+- **True loop.** The digital servo of the true robot at its configured rate
+  (``sampled_data_loop`` with the scenario's servo ticks). The computed torque uses the nominal
+  model, so the true loop is ``q̈ = M⁻¹ M̂ (Kp (r − q) − Kd q̇) + (an iteration-invariant
+  term)``: per joint the gains are scaled by the diagonal of ``M⁻¹ M̂`` along the path (exactly
+  1 + δ for the ``uniform`` rule; for ``per-link`` the mean over the path and, as the worst case,
+  its smallest and largest value: the factor reported is the worst of the three). The coupling
+  terms of ``M⁻¹ M̂`` off the diagonal are left out (below 1e-2 of the diagonal for 5 % per link).
+- **Design model and learning filter.** The loop of the design (``Design.loop``) and its
+  truncation N_e (a ``TruncatedLearner``) or none (``StateSpaceLearner``).
+- **Measurement.** The learning signal's low-pass filter F; quantization and noise do not change
+  the loop, they set the noise gain (below). A filter or a velocity by difference in the servo's
+  own feedback is not modelled (a note says so).
+
+Per joint, and for ρ = ρ_min, the mean ρ of the baseline execution and ρ_max: the factor against
+frequency and its bands above 1; over a window of ``window`` samples the lifted matrix, its
+spectral radius and its induced 2-norm; the factor weighted by the spectrum of the error that
+the learning acts on (the band where the path's error lives). Then, with the same linear
+dynamics but the nonlinear contour error, the RMS position contour error of the next iterations
+from the baseline: the learning correction of each joint is the filter chain applied to the
+joint-space contour error ``e_c = J⁻¹ Π ε`` (Π drops the tangential component, which Θ_t = 1
+does not learn; ``J⁺`` for the paper's five components), and the contour error of the corrected
+joint path is computed from forward kinematics. Noise gain: the design's own online learner fed
+with ``ε = J(q_d) n`` where ``n`` is what the measurement stage added to the true joint path
+(quantization, noise, the filter's response to them) in the baseline execution, at the mean ρ.
+
+The baseline execution is simulated (one execution, the experiment's measurement); everything
+else is linear algebra on the per-joint models.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.config._models import ExperimentConfig, MeasurementConfig
+from ilccf_cli.errors import InputError
+from ilccf_cli.fuzzy import Regulator
+from ilccf_cli.learning import TruncatedLearner, sampled_data_loop
+from ilccf_cli.learning._analysis import (
+    JointLearning,
+    LiftedFigures,
+    Operator,
+    Rational,
+    apply_response,
+    bands_above,
+    energy_band_hz,
+    fft_frequencies,
+    learning_filter,
+    lifted_figures,
+    loop_filter,
+    spectrum,
+)
+from ilccf_cli.simulation._measurement import LowPass, Measurement, butterworth
+from ilccf_cli.simulation._run import Design, Execution, RunSettings, _measured_errors, run
+from ilccf_cli.simulation._scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+#: Share of the baseline error's energy that defines the band where the path's error lives.
+ERROR_BAND_SHARE = 0.99
+RHO_LABELS = ("rho_min", "rho_mean", "rho_max")
+
+
+@dataclass(frozen=True)
+class RhoAnalysis:
+    """One joint at one ρ: the factor's figures."""
+
+    rho: float
+    factor_dc: float
+    factor_max: float
+    factor_max_hz: float
+    bands_above_1_hz: list[tuple[float, float]]
+    factor_error_band: float
+    lifted: LiftedFigures
+
+
+@dataclass(frozen=True)
+class JointAnalysis:
+    """One joint: its models, the figures at each ρ and the noise gain."""
+
+    name: str
+    gain_scale: tuple[float, float, float]  # mean, min, max of diag(M⁻¹ M̂) along the path
+    per_rho: dict[str, RhoAnalysis]
+    noise_rms_rad: float
+    factor: dict[str, FloatArray] = field(repr=False)  # against AnalysisResult.f_hz
+    error_amplitude_rad: FloatArray = field(repr=False)  # against AnalysisResult.spectrum_hz
+
+
+@dataclass(frozen=True)
+class AnalysisResult:
+    """Everything ``ilccf analyze`` reports (see :func:`analyze`)."""
+
+    name: str
+    design: str
+    design_model: str
+    n_e: int | None
+    true_loop: str
+    measurement_filter: str
+    window: int
+    rhos: dict[str, float]
+    joints: list[JointAnalysis]
+    error_band_hz: float
+    baseline_rms_position_mm: float
+    predicted_rms_position_mm: list[float]
+    verdict: str
+    verdict_detail: str
+    notes: list[str]
+    f_hz: FloatArray = field(repr=False)
+    spectrum_hz: FloatArray = field(repr=False)
+    elapsed_s: float = 0.0
+
+    def predicted_ratios(self) -> list[float]:
+        """Predicted per-iteration RMS position ratios of iterations 1, 2, and so on."""
+        e = [self.baseline_rms_position_mm, *self.predicted_rms_position_mm]
+        return [b / a if a > 0 else float("nan") for a, b in zip(e[:-1], e[1:], strict=True)]
+
+    def document(self) -> dict[str, Any]:
+        """A JSON-ready dict (no arrays)."""
+
+        def rho_doc(r: RhoAnalysis) -> dict[str, Any]:
+            return {
+                "rho": r.rho,
+                "factor_dc": r.factor_dc,
+                "factor_max": r.factor_max,
+                "factor_max_hz": r.factor_max_hz,
+                "bands_above_1_hz": [list(b) for b in r.bands_above_1_hz],
+                "factor_error_band": r.factor_error_band,
+                "lifted_spectral_radius": r.lifted.spectral_radius,
+                "lifted_norm_2": r.lifted.norm_2,
+            }
+
+        return {
+            "name": self.name,
+            "design": self.design,
+            "design_model": self.design_model,
+            "n_e": self.n_e,
+            "true_loop": self.true_loop,
+            "measurement_filter": self.measurement_filter,
+            "lifted_window_samples": self.window,
+            "rho": self.rhos,
+            "error_band_hz": self.error_band_hz,
+            "baseline_rms_position_mm": self.baseline_rms_position_mm,
+            "predicted_rms_position_mm": self.predicted_rms_position_mm,
+            "predicted_ratios": self.predicted_ratios(),
+            "verdict": self.verdict,
+            "verdict_detail": self.verdict_detail,
+            "joints": [
+                {
+                    "name": j.name,
+                    "gain_scale": {
+                        "mean": j.gain_scale[0],
+                        "min": j.gain_scale[1],
+                        "max": j.gain_scale[2],
+                    },
+                    "noise_rms_rad": j.noise_rms_rad,
+                    **{label: rho_doc(j.per_rho[label]) for label in RHO_LABELS},
+                }
+                for j in self.joints
+            ],
+            "notes": self.notes,
+            "elapsed_s": self.elapsed_s,
+        }
+
+
+def gain_scales(scenario: Scenario, stride: int = 16) -> FloatArray:
+    """Diagonal of ``M(q)⁻¹ M̂(q)`` along the path (every ``stride``-th sample): (N, m)."""
+    if scenario.nominal_robot is scenario.true_robot:
+        return np.ones((1, scenario.true_robot.m))
+    out = []
+    for q in scenario.path.q[::stride]:
+        M = scenario.true_robot.mass_matrix(q)
+        M_hat = scenario.nominal_robot.mass_matrix(q)
+        out.append(np.diag(np.linalg.solve(M, M_hat)))
+    return np.array(out)
+
+
+def measurement_filter(config: MeasurementConfig, ts: float) -> Rational | None:
+    """The learning signal's low-pass filter F, or None when the learning is not filtered."""
+    if "filter" not in config.learning:
+        return None
+    b, a = butterworth(config.filter.cutoff_hz, config.filter.order, 1.0 / ts)
+    return Rational(b, a)
+
+
+def design_filters(design: Design, joint: int) -> tuple[Operator | None, Operator | None]:
+    """The extra learning filter X and the robustness filter Q of a design, per joint.
+
+    The paper's, the robust and the untruncated designs have neither. A design that filters the
+    error before its inverse (for example to compensate F's phase) or the command after it returns
+    them here, as :class:`~ilccf_cli.learning._analysis.Rational` or
+    :class:`~ilccf_cli.learning._analysis.ZeroPhase` (or any ``Operator``).
+    """
+    return None, None
+
+
+def joint_models(
+    design: Design, scenario: Scenario, config: ExperimentConfig
+) -> tuple[list[JointLearning], FloatArray]:
+    """Per-joint learning loops of an experiment, and the gain scales (3, m): mean, min, max."""
+    scales = gain_scales(scenario)
+    summary = np.vstack([scales.mean(axis=0), scales.min(axis=0), scales.max(axis=0)])
+    n_e = design.learner.n_e if isinstance(design.learner, TruncatedLearner) else None
+    F = measurement_filter(config.measurement, scenario.ts)
+    candidates = [summary[0]] if np.ptp(scales, axis=0).max() <= 1e-9 else list(summary)
+    loops = [
+        sampled_data_loop(scenario.kp * s, scenario.kd * s, scenario.ts, scenario.servo_ticks)
+        for s in candidates
+    ]
+    joints = []
+    for i, name in enumerate(scenario.true_robot.joint_names):
+        extra, robustness = design_filters(design, i)
+        joints.append(
+            JointLearning(
+                name=name,
+                plants=tuple(loop_filter(loop, i) for loop in loops),
+                learning=learning_filter(design.loop, i, n_e),
+                measurement=F,
+                extra=extra,
+                robustness=robustness,
+            )
+        )
+    return joints, summary
+
+
+def joint_contour_error(eps: FloatArray, J: FloatArray, tangential: bool) -> FloatArray:
+    """Joint-space error the learning acts on, ``J⁻¹ Π ε`` (``J⁺ ε`` for p < m): (T, m), rad."""
+    e = eps.copy()
+    if tangential:
+        e[:, 5] = 0.0  # Θ_t = 1: the tangential component is not learnt
+    if J.shape[1] == J.shape[2]:
+        return np.asarray(np.linalg.solve(J, e[..., None])[..., 0])
+    return np.asarray(np.einsum("kmp,kp->km", np.linalg.pinv(J), e))
+
+
+def measurement_error(config: MeasurementConfig, ts: float, baseline: Execution) -> FloatArray:
+    """What the learning measurement added to the true joint path of an execution: (T + 1, m), rad.
+
+    ``y − F q`` with ``q`` the true joint path, ``y`` what the learning measured and ``F`` the
+    configured filter (from steady state at ``q(0)``, as the stage starts): quantization, noise and
+    the filter's response to them, without the filter's lag of the motion itself (the same at
+    every iteration, so learnt away, not noise).
+    """
+    q, y = baseline.response.q, baseline.response.y
+    if "filter" not in config.learning:
+        return np.asarray(y - q)
+    low_pass = LowPass(config.filter.cutoff_hz, config.filter.order, 1.0 / ts, q.shape[1])
+    low_pass.reset(q[0])
+    return np.asarray(y - np.array([low_pass(qk) for qk in q]))
+
+
+def noise_gain(design: Design, scenario: Scenario, noise: FloatArray, rho: float) -> FloatArray:
+    """RMS update per joint (m,) rad that ``noise`` (T + 1, m) alone produces through the learner.
+
+    The design's own online learner, fed ``ε(k) = J(k) n(k)`` with J along the desired path and
+    Θ = ρ (Θ_t = 1 for the tangential component).
+    """
+    _, J, _, _ = _measured_errors(scenario, scenario.path.q, design.tangential)
+    T = scenario.path.samples
+    eps = np.einsum("kpm,km->kp", J, noise[1:])
+    theta = np.full(J.shape[1], rho)
+    if design.tangential:
+        theta[5] = 1.0
+    learner = design.learner
+    learner.reset()
+    dr = np.empty((T, scenario.true_robot.m))
+    for k in range(T):
+        dr[k] = learner.step(eps[k], J[k], theta)
+    learner.reset()
+    return np.asarray(np.sqrt(np.mean(dr**2, axis=0)))
+
+
+def _filtered(x: FloatArray, op: Operator, pad: int) -> FloatArray:
+    """Apply ``op`` to each column of x (N, m) from steady state at x[0]."""
+    w = fft_frequencies(pad)
+    h = op.response(w)
+    out = np.empty_like(x)
+    for i in range(x.shape[1]):
+        out[:, i] = x[0, i] + apply_response(x[:, i] - x[0, i], h, pad)
+    return out
+
+
+def predict_iterations(
+    scenario: Scenario,
+    design: Design,
+    joints: list[JointLearning],
+    q0: FloatArray,
+    rho: float,
+    F: Operator | None,
+    iterations: int,
+    guard_mm: float = np.inf,
+) -> list[float]:
+    """RMS position contour error (mm) of learning iterations 1 … ``iterations``, predicted.
+
+    Linear per-joint dynamics, nonlinear contour error: from the true joint path ``q0``
+    (T + 1, m) of the baseline, each iteration measures ``y = F q`` (filter from steady state),
+    forms ``e_c = J⁻¹ Π ε(y)``, and corrects the joint path by ``(Q (1 − (1 − ρ) H X G) − 1) e_c``
+    per joint (the plant's response to the learnt command change, with F left out of the chain
+    because it is already in y); Q, if any, filters the whole deviation from q_d. Stops after
+    the first iteration whose RMS exceeds ``guard_mm``.
+    """
+    T = scenario.path.samples
+    pad = 1 << int(np.ceil(np.log2(8 * T)))
+    w = fft_frequencies(pad)
+    q = q0.copy()
+    out = []
+    for _ in range(iterations):
+        y = _filtered(q, F, pad) if F is not None else q
+        eps, J, _, _ = _measured_errors(scenario, y, design.tangential)
+        e_c = joint_contour_error(eps, J, design.tangential)
+        for i, joint in enumerate(joints):
+            chain = joint.plants[0].response(w) * joint.learning.response(w)
+            if joint.extra is not None:
+                chain = chain * joint.extra.response(w)
+            q[1:, i] -= (1.0 - rho) * apply_response(e_c[:, i], chain, pad)
+            if joint.robustness is not None:
+                dev = q[:, i] - scenario.path.q[:, i]
+                q[:, i] = scenario.path.q[:, i] + apply_response(
+                    dev, joint.robustness.response(w), pad
+                )
+        _, _, e_pos, _ = _measured_errors(scenario, q, design.tangential)
+        out.append(float(np.sqrt(np.mean(e_pos**2))))
+        if not out[-1] <= guard_mm:  # the simulation's guard would stop the run here
+            break
+    return out
+
+
+def rho_range(regulator: Regulator, baseline: Execution) -> dict[str, float]:
+    """ρ_min, the mean ρ of the baseline's Θ (position and orientation components) and ρ_max.
+
+    For a fuzzy regulator ρ_min and ρ_max are what it outputs for the largest errors of its
+    universes and for zero error, widened to what the baseline produced.
+    """
+    if baseline.theta is None:
+        raise InputError("rho_range: the baseline execution must be run with learning on")
+    observed = baseline.theta[:, :5]
+    if regulator.kind == "fixed":
+        rho = float(observed[0, 0])
+        return dict(zip(RHO_LABELS, (rho, rho, rho), strict=True))
+    universes = regulator.universes
+    low = high = float(observed.mean())
+    if universes is not None:
+        extremes = regulator.evaluate(np.vstack([universes, np.zeros(5)])).theta
+        low, high = float(extremes[0].min()), float(extremes[1].max())
+    return {
+        "rho_min": min(low, float(observed.min())),
+        "rho_mean": float(observed.mean()),
+        "rho_max": max(high, float(observed.max())),
+    }
+
+
+def _verdict(
+    joints: list[JointAnalysis], predicted: list[float], baseline_mm: float
+) -> tuple[str, str]:
+    """Verdict per design from the per-joint figures and the predicted first iteration."""
+    worst_band = max(r.factor_error_band for j in joints for r in j.per_rho.values())
+    bands = [
+        (b[0], j.name, label)
+        for j in joints
+        for label, r in j.per_rho.items()
+        for b in r.bands_above_1_hz
+    ]
+    radius = max(r.lifted.spectral_radius for j in joints for r in j.per_rho.values())
+    norm = max(r.lifted.norm_2 for j in joints for r in j.per_rho.values())
+    first = predicted[0] / baseline_mm if predicted and baseline_mm > 0 else float("nan")
+    detail = (
+        f"factor in the error band up to {worst_band:.3g}; predicted first-iteration RMS ratio "
+        f"{first:.3g}; lifted spectral radius up to {radius:.3g}, 2-norm up to {norm:.3g}"
+    )
+    if radius >= 1.0 or worst_band >= 1.0 or not first < 1.0:
+        return "diverges", detail
+    if bands:
+        start, name, label = min(bands)
+        rho = next(j.per_rho[label].rho for j in joints if j.name == name)
+        return (
+            f"converges, then diverges above {start:.0f} Hz",
+            f"{detail}; factor above 1 from {start:.1f} Hz ({name}, ρ = {rho:.3g})",
+        )
+    if norm > 1.0:
+        return "converges, not monotonically", detail
+    return "converges monotonically", detail
+
+
+def analyze(
+    scenario: Scenario,
+    config: ExperimentConfig,
+    design: Design,
+    regulator: Regulator,
+    settings: RunSettings,
+    measurement: Measurement,
+    window: int = 200,
+    n_frequencies: int = 2001,
+) -> AnalysisResult:
+    """Analyse an experiment's learning: see the module docstring.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Robots, gains and the desired path.
+    config : ExperimentConfig
+        The experiment (measurement stages, iterations, guard).
+    design : Design
+        The learning design (its loop, truncation and online learner).
+    regulator : Regulator
+        The Θ regulator (its range and, on the baseline, its mean).
+    settings : RunSettings
+        Settings of one learning execution (the baseline; its Θ gives the mean ρ).
+    measurement : Measurement
+        A fresh measurement stage of the experiment.
+    window : int, optional
+        Lifted window, samples (default 200: 0.2 s at 1 kHz, longer than the filter's and the
+        surrogate inverse's memory, short enough for a dense SVD).
+    n_frequencies : int, optional
+        Points of the frequency grid from 0 to Nyquist.
+    """
+    start = time.perf_counter()
+    ts = scenario.ts
+    done: list[Execution] = []
+    run(scenario, settings, design, regulator, done.append, measurement)
+    baseline = done[0]
+    rhos = rho_range(regulator, baseline)
+    joints_model, scales = joint_models(design, scenario, config)
+
+    q_true = baseline.response.q
+    eps, J, e_pos, _ = _measured_errors(scenario, q_true, design.tangential)
+    e_c = joint_contour_error(eps, J, design.tangential)
+    spectrum_hz, _ = spectrum(e_c[:, 0], ts)
+    amplitudes = [spectrum(e_c[:, i], ts)[1] for i in range(e_c.shape[1])]
+    band_hz = energy_band_hz(spectrum_hz, amplitudes, ERROR_BAND_SHARE)
+    w_spec = 2.0 * np.pi * spectrum_hz * ts
+
+    w = np.linspace(0.0, np.pi, n_frequencies)
+    f_hz = w / (2.0 * np.pi * ts)
+    noise = measurement_error(config.measurement, ts, baseline)
+    noise_rms = (
+        noise_gain(design, scenario, noise, rhos["rho_mean"])
+        if np.any(noise)
+        else np.zeros(scenario.true_robot.m)
+    )
+    joints = []
+    for i, model in enumerate(joints_model):
+        per_rho: dict[str, RhoAnalysis] = {}
+        curves: dict[str, FloatArray] = {}
+        power = amplitudes[i] ** 2
+        for label in RHO_LABELS:
+            rho = rhos[label]
+            factor = model.factor(rho, w)
+            weighted = model.factor(rho, w_spec)
+            band = (
+                float(np.sqrt(np.sum(weighted**2 * power) / np.sum(power)))
+                if power.sum() > 0
+                else float(weighted[0])
+            )
+            lifted = [lifted_figures(E) for E in model.lifted(rho, window)]
+            k = int(np.argmax(factor))
+            per_rho[label] = RhoAnalysis(
+                rho=rho,
+                factor_dc=float(factor[0]),
+                factor_max=float(factor[k]),
+                factor_max_hz=float(f_hz[k]),
+                bands_above_1_hz=bands_above(f_hz, factor),
+                factor_error_band=band,
+                lifted=LiftedFigures(
+                    max(x.spectral_radius for x in lifted), max(x.norm_2 for x in lifted)
+                ),
+            )
+            curves[label] = factor
+        joints.append(
+            JointAnalysis(
+                name=model.name,
+                gain_scale=(float(scales[0, i]), float(scales[1, i]), float(scales[2, i])),
+                per_rho=per_rho,
+                noise_rms_rad=float(noise_rms[i]),
+                factor=curves,
+                error_amplitude_rad=amplitudes[i],
+            )
+        )
+    F = measurement_filter(config.measurement, ts)
+    baseline_mm = float(np.sqrt(np.mean(e_pos**2)))
+    predicted = predict_iterations(
+        scenario,
+        design,
+        joints_model,
+        q_true,
+        rhos["rho_mean"],
+        F,
+        config.learning.iterations,
+        config.guard.max_position_error_mm,
+    )
+    verdict, detail = _verdict(joints, predicted, baseline_mm)
+    notes = _notes(config, design, scales)
+    n_e = design.learner.n_e if isinstance(design.learner, TruncatedLearner) else None
+    ticks = scenario.servo_ticks
+    result = AnalysisResult(
+        name=config.name,
+        design=design.name,
+        design_model=design.loop.name,
+        n_e=n_e,
+        true_loop=f"sampled-data servo at {ticks / ts:g} Hz"
+        + (
+            f", gains × diag(M⁻¹M̂) in [{scales[1].min():.4g}, {scales[2].max():.4g}]"
+            if np.abs(scales - 1.0).max() > 1e-9
+            else ""
+        ),
+        measurement_filter=(
+            f"Butterworth order {config.measurement.filter.order}, "
+            f"{config.measurement.filter.cutoff_hz:g} Hz"
+            if F is not None
+            else "none"
+        ),
+        window=window,
+        rhos=rhos,
+        joints=joints,
+        error_band_hz=band_hz,
+        baseline_rms_position_mm=baseline_mm,
+        predicted_rms_position_mm=predicted,
+        verdict=verdict,
+        verdict_detail=detail,
+        notes=notes,
+        f_hz=f_hz,
+        spectrum_hz=spectrum_hz,
+    )
+    object.__setattr__(result, "elapsed_s", time.perf_counter() - start)
+    return result
+
+
+def _notes(config: ExperimentConfig, design: Design, scales: FloatArray) -> list[str]:
+    """What the per-joint model leaves out for this experiment."""
+    notes = []
+    measurement = config.measurement
+    if "filter" in measurement.servo:
+        notes.append("the filter in the servo's own feedback is not modelled in the true loop")
+    if measurement.velocity == "difference":
+        notes.append("the servo's velocity by difference is not modelled in the true loop")
+    if not design.tangential:
+        notes.append(
+            "five components on six joints leave one direction free (F2): the per-joint "
+            "factor does not see its drift"
+        )
+    if config.learning.start == "continuous":
+        notes.append(
+            "executions start where the last one ended (F3): the carried-over motion is not "
+            "modelled"
+        )
+    if np.ptp(scales, axis=0).max() > 1e-9:
+        notes.append(
+            "per-link model error: the factor is the worst of the mean, smallest and "
+            "largest diag(M⁻¹M̂) along the path"
+        )
+    return notes
