@@ -1,0 +1,319 @@
+"""`ilccf analyze`: the per-joint factor, the lifted matrix, the noise gain against simulation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ilccf_cli.cli import app
+from ilccf_cli.errors import InputError
+from ilccf_cli.learning import (
+    JointLearning,
+    Rational,
+    ZeroPhase,
+    bands_above,
+    inverse_series,
+    learning_filter,
+    lifted_figures,
+    loop_filter,
+    markov_sequence,
+    sampled_data_loop,
+    surrogate_loop,
+    zoh_loop,
+)
+from ilccf_cli.simulation._measurement import butterworth
+
+from .conftest import CONFIGS
+from .loops import KD, KP, TS
+
+runner = CliRunner()
+W = np.linspace(0.0, np.pi, 4001)
+F_HZ = W / (2.0 * np.pi * TS)
+FILTER_50HZ = Rational(*butterworth(50.0, 2, 1.0 / TS))
+
+
+def joint(plant, design, j: int = 0, n_e: int | None = None, **filters) -> JointLearning:
+    return JointLearning("j", (loop_filter(plant, j),), learning_filter(design, j, n_e), **filters)
+
+
+# --- the pure core --------------------------------------------------------------------------
+
+
+def test_rational_impulse_matches_the_markov_parameters_of_the_loop() -> None:
+    loop = zoh_loop(KP, KD, TS)
+    h = markov_sequence(loop, 2, 40)
+    expected = [loop.markov(s)[2, 2] for s in range(40)]
+    np.testing.assert_allclose(h, expected, rtol=1e-10, atol=1e-18)
+
+
+def test_inverse_series_reproduces_f1_the_gain_29_samples_later_is_3_96_times_the_first() -> None:
+    g = inverse_series(markov_sequence(zoh_loop(KP, KD, TS), 0, 30), 30)
+    assert g[29] / g[0] == pytest.approx(-3.9607, abs=1e-4)
+    h = markov_sequence(zoh_loop(KP, KD, TS), 0, 30)
+    np.testing.assert_allclose(np.convolve(h, g)[:30], np.eye(30)[0], atol=1e-9)
+
+
+def test_untruncated_design_on_its_own_model_learns_every_frequency_by_rho() -> None:
+    for loop in (zoh_loop(KP, KD, TS), sampled_data_loop(KP, KD, TS)):
+        model = JointLearning("j", (loop_filter(loop, 1),), learning_filter(loop, 1, None))
+        np.testing.assert_allclose(model.factor(0.25, W[:-1]), 0.25, rtol=1e-6)
+        np.testing.assert_allclose(model.lifted(0.25, 60)[0], 0.25 * np.eye(60), atol=1e-9)
+
+
+def test_r1_surrogate_learns_by_the_closed_form_of_spec() -> None:
+    # SPEC R1: each frequency is learnt by 1 - (1 - rho) cos(w/2) e^{-iw/2}
+    plant = sampled_data_loop(KP, KD, TS)
+    for j in range(6):
+        model = joint(plant, surrogate_loop(plant), j, n_e=30)
+        expected = np.abs(1.0 - 0.75 * np.cos(W / 2) * np.exp(-0.5j * W))
+        np.testing.assert_allclose(model.factor(0.25, W), expected, atol=1e-9)
+        figures = lifted_figures(model.lifted(0.25, 200)[0])
+        assert figures.norm_2 < 1.0  # monotonic in the 2-norm, the paper's bound (69)
+
+
+def test_lifted_matrix_on_a_long_window_acts_as_the_factor_at_interior_frequencies() -> None:
+    plant = sampled_data_loop(KP, KD, TS)
+    model = joint(plant, surrogate_loop(plant), 2, n_e=30, measurement=FILTER_50HZ)
+    n = 3000
+    E = model.lifted(0.25, n)[0]
+    k = np.arange(n)
+    middle = slice(1000, 2000)
+    for f in (5.0, 20.0, 62.5, 150.0):
+        w = 2.0 * np.pi * f * TS
+        x = np.exp(1j * w * k)
+        y = E @ x
+        gain = y[middle] / x[middle]
+        expected = model.transfer(0.25, np.array([w]))[0, 0]
+        np.testing.assert_allclose(gain, expected, rtol=1e-6)
+
+
+def test_paper_design_truncated_at_30_diverges_untruncated_does_not() -> None:
+    # F1 on the joint-1 loop alone with the exact model as plant, rho = 0.25
+    zoh = zoh_loop(KP, KD, TS)
+    truncated = lifted_figures(joint(zoh, zoh, 0, n_e=30).lifted(0.25, 200)[0])
+    untruncated = lifted_figures(joint(zoh, zoh, 0, n_e=None).lifted(0.25, 200)[0])
+    assert truncated.norm_2 > 1e4
+    assert truncated.spectral_radius == pytest.approx(0.25)  # triangular: its diagonal
+    assert untruncated.norm_2 == pytest.approx(0.25, abs=1e-8)
+    e0 = np.full(200, 7.2e-4)
+    E = joint(zoh, zoh, 0, n_e=30).lifted(0.25, 200)[0]
+    assert np.sqrt(np.mean((E @ E @ e0) ** 2)) > 1e5 * 7.2e-4  # SPEC: 7.2e-4 -> 14 -> 6e5
+    # on the servo at the learning rate (zero at -1) the untruncated ZOH inverse stays below 1
+    sampled = sampled_data_loop(KP, KD, TS)
+    assert joint(sampled, zoh, 0).factor(0.25, W).max() <= 1.0 + 1e-9
+
+
+def test_the_50hz_filter_makes_the_factor_exceed_1_above_about_36hz_f4() -> None:
+    plant = sampled_data_loop(KP, KD, TS)
+    model = joint(plant, surrogate_loop(plant), 0, n_e=30, measurement=FILTER_50HZ)
+    bands = bands_above(F_HZ, model.factor(0.25, W))
+    assert len(bands) == 1
+    assert 30.0 < bands[0][0] < 45.0 and bands[0][1] > 450.0
+    # the F-only figure of the README's F4: 1.13 at 50 Hz for rho = 0.25
+    w50 = np.array([2 * np.pi * 50 * TS])
+    assert abs(1 - 0.75 * FILTER_50HZ.response(w50)[0]) == pytest.approx(1.13, abs=0.005)
+
+
+def test_zero_phase_filter_has_no_phase_and_a_symmetric_lifted_matrix() -> None:
+    Q = ZeroPhase(FILTER_50HZ)
+    r = Q.response(W)
+    np.testing.assert_allclose(r.imag, 0.0, atol=1e-15)
+    np.testing.assert_allclose(r.real, np.abs(FILTER_50HZ.response(W)) ** 2)
+    M = Q.lifted(50)
+    np.testing.assert_allclose(M, M.T)
+    assert not np.allclose(np.triu(M, 1), 0.0)
+    figures = lifted_figures(M)
+    assert figures.spectral_radius == pytest.approx(np.abs(np.linalg.eigvalsh(M)).max())
+
+
+def test_advance_puts_the_impulse_response_above_the_diagonal() -> None:
+    lead = Rational([1.0, 0.5], advance=2)
+    M = lead.lifted(6)
+    assert M[0, 2] == 1.0 and M[1, 2] == 0.5 and M[2, 2] == 0.0
+    np.testing.assert_allclose(lead.response(W), np.exp(2j * W) * (1 + 0.5 * np.exp(-1j * W)))
+
+
+def test_bands_above_one_are_the_intervals_over_the_level() -> None:
+    f = np.arange(10.0)
+    factor = np.array([0.5, 1.2, 1.3, 0.9, 1.0, 1.1, 0.2, 0.3, 2.0, 2.0])
+    assert bands_above(f, factor) == [(1.0, 2.0), (5.0, 5.0), (8.0, 9.0)]
+
+
+def test_bad_operators_are_refused_with_the_value() -> None:
+    with pytest.raises(InputError, match=r"a\[0\] must be nonzero"):
+        Rational([1.0], [0.0, 1.0])
+    with pytest.raises(InputError, match="advance must be an integer >= 0, found -1"):
+        Rational([1.0], advance=-1)
+    with pytest.raises(InputError, match="window n must be an integer >= 1"):
+        Rational([1.0]).lifted(0)
+    with pytest.raises(InputError, match="at least one true loop"):
+        JointLearning("j", (), Rational([1.0]))
+
+
+# --- experiments: prediction against simulation ------------------------------------------------
+
+
+UNTRUNCATED_PAPER = 'design = "untruncated"\nmodel = "zoh"\nsurrogate = false\ntangential = false'
+
+
+def _experiment(folder: Path, name: str, base: str, replace: dict[str, str]) -> Path:
+    text = (CONFIGS / "experiments" / base).read_text().replace('"../', f'"{CONFIGS}/')
+    for old, new in replace.items():
+        assert old in text
+        text = text.replace(old, new)
+    out = folder / f"{name}.toml"
+    out.write_text(text)
+    return out
+
+
+@pytest.fixture(scope="module")
+def experiments(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("analyze")
+    case1 = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
+    ideal = folder / "case1_ideal.toml"
+    ideal.write_text(case1.split("\n[measurement]")[0].replace('"../', f'"{CONFIGS}/'))
+    untruncated = _experiment(
+        folder,
+        "paper_untruncated",
+        "case1_paper_design.toml",
+        {'design = "paper"\nn_e = 30': UNTRUNCATED_PAPER},
+    )
+    return {
+        "case1": CONFIGS / "experiments/case1_fixed_rho025.toml",
+        "case1_ideal": ideal,
+        "paper": CONFIGS / "experiments/case1_paper_design.toml",
+        "paper_untruncated": untruncated,
+        "case5": CONFIGS / "experiments/case5_fixed_rho030_noisy.toml",
+        "case6": CONFIGS / "experiments/case6_ilccfi_noisy.toml",
+    }
+
+
+_DOCUMENTS: dict[str, dict] = {}
+
+
+def analysed(experiments: dict[str, Path], name: str) -> dict:
+    if name not in _DOCUMENTS:
+        result = runner.invoke(app, ["analyze", str(experiments[name]), "--json"])
+        assert result.exit_code == 0, result.output
+        _DOCUMENTS[name] = json.loads(result.stdout)
+    return _DOCUMENTS[name]
+
+
+def _rms_per_execution(file: Path) -> list[float]:
+    with h5py.File(file, "r") as h5:
+        groups = [h5["executions"][str(j)] for j in sorted(map(int, h5["executions"]))]
+        return [float(g.attrs["rms_position_mm"]) for g in groups]
+
+
+def test_case1_ideal_prediction_matches_the_measured_ratios_of_iterations_1_to_3(
+    experiments, standard_runs
+) -> None:
+    doc = analysed(experiments, "case1_ideal")
+    rms = _rms_per_execution(standard_runs["case1_ideal"])
+    measured = [rms[j + 1] / rms[j] for j in range(3)]  # 0.32, 0.29, 0.26
+    predicted = doc["predicted_ratios"][:3]
+    np.testing.assert_allclose(predicted, measured, rtol=0.15)
+    # the linear low-band factor is rho: what the ratios tend to once the error is small
+    for j in doc["joints"]:
+        assert j["rho_mean"]["factor_dc"] == pytest.approx(0.25, abs=1e-9)
+        assert j["rho_mean"]["factor_error_band"] == pytest.approx(0.25, abs=0.01)
+    assert rms[6] / rms[5] == pytest.approx(0.25, rel=0.02)
+    assert doc["verdict"] == "converges monotonically"
+
+
+def test_paper_design_is_predicted_to_diverge_and_untruncated_it_is_not(experiments) -> None:
+    doc = analysed(experiments, "paper")
+    assert doc["verdict"] == "diverges"
+    assert max(j["rho_mean"]["lifted_norm_2"] for j in doc["joints"]) > 1e4
+    assert doc["predicted_ratios"][0] > 10.0
+    assert any("F2" in note for note in doc["notes"])
+    untruncated = analysed(experiments, "paper_untruncated")
+    for j in untruncated["joints"]:
+        assert j["rho_mean"]["factor_max"] <= 1.0 + 1e-9
+        assert j["rho_mean"]["bands_above_1_hz"] == []
+    assert untruncated["predicted_ratios"][0] < 0.5
+
+
+def test_case1_with_encoder_and_filter_converges_then_diverges_above_about_40hz(
+    experiments,
+) -> None:
+    doc = analysed(experiments, "case1")
+    assert doc["verdict"].startswith("converges, then diverges above")
+    for j in doc["joints"]:
+        r = j["rho_mean"]
+        assert r["factor_error_band"] < 0.3
+        assert 30.0 < r["bands_above_1_hz"][0][0] < 45.0
+        assert r["bands_above_1_hz"][0][1] > 450.0
+        assert 1.15 < r["factor_max"] < 1.3  # F5: about 1.2x per iteration once at the floor
+    assert doc["predicted_ratios"][0] < 0.35
+
+
+def test_case5_noise_gain_matches_the_late_updates_within_1_5(experiments, standard_runs) -> None:
+    doc = analysed(experiments, "case5")
+    predicted = np.array([j["noise_rms_rad"] for j in doc["joints"]])
+    with h5py.File(standard_runs["case5_fixed_rho030_noisy"], "r") as h5:
+        groups = [h5["executions"][str(j)] for j in sorted(map(int, h5["executions"]))]
+        updates = [g["r_next"][()] - g["r"][()] for g in groups]
+    late = np.sqrt(np.mean(np.concatenate(updates[-3:]) ** 2, axis=0))  # updates 5, 6, 7
+    assert 0.005 < predicted[2] < 0.01  # F8: joint 3 about 0.005-0.01 rad per iteration
+    for i in (0, 1, 2, 4):  # the joints that move along the path
+        assert 1 / 1.5 < late[i] / predicted[i] < 1.5, (i, late[i], predicted[i])
+    # joint 4 stays near q = 0, at a count boundary: its reading changes count only as its small
+    # motion grows, so the baseline's measurement error under-counts the late ones (1.9x)
+    assert 1.0 < late[3] / predicted[3] < 2.5
+    # joint 6 does not move: no update either way
+    assert late[5] == 0.0 and predicted[5] < 1e-5
+    for j in doc["joints"]:
+        assert j["gain_scale"]["mean"] == pytest.approx(1.05, abs=1e-9)  # uniform 5 %
+
+
+def test_fuzzy_regulator_is_analysed_over_its_reachable_rho_range(experiments) -> None:
+    doc = analysed(experiments, "case6")
+    rho = doc["rho"]
+    assert rho["rho_min"] == pytest.approx(1 / 6) and rho["rho_max"] == pytest.approx(5 / 6)
+    assert rho["rho_min"] < rho["rho_mean"] < rho["rho_max"]
+    j = doc["joints"][0]
+    assert j["rho_min"]["factor_max"] > j["rho_mean"]["factor_max"] > j["rho_max"]["factor_max"]
+
+
+def test_analyze_prints_the_table_and_the_verdict_and_writes_the_plot(
+    experiments, tmp_path: Path
+) -> None:
+    out = tmp_path / "fig" / "case1.png"
+    result = runner.invoke(app, ["analyze", str(experiments["case1"]), "--plot", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "verdict: converges, then diverges above 36 Hz" in result.output
+    assert "joint_3" in result.output
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["missing.toml"], "missing.toml"),
+        (["EXP", "--plot", "out.pdf"], "--plot out.pdf: expected a .png file name"),
+        (["EXP", "--window", "5"], "Invalid value for '--window'"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_code_2(experiments, args, message) -> None:
+    args = [str(experiments["case1"]) if a == "EXP" else a for a in args]
+    result = runner.invoke(app, ["analyze", *args])
+    assert result.exit_code == 2
+    assert message in result.output
+    if "window" not in message:
+        assert result.output.strip().count("\n") == 0
+        assert result.output.startswith("error: ")
+
+
+def test_bad_experiment_field_names_the_file_and_field(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
+    bad.write_text(text.replace('"../', f'"{CONFIGS}/').replace("rho = 0.25", "rho = 1.5"))
+    result = runner.invoke(app, ["analyze", str(bad)])
+    assert result.exit_code == 2
+    assert "bad.toml" in result.output and "rho" in result.output
