@@ -317,3 +317,28 @@ def test_bad_experiment_field_names_the_file_and_field(tmp_path: Path) -> None:
     result = runner.invoke(app, ["analyze", str(bad)])
     assert result.exit_code == 2
     assert "bad.toml" in result.output and "rho" in result.output
+
+
+def test_case1_for_20_iterations_converges_then_grows_by_the_predicted_factor_above_36hz(
+    experiments, tmp_path: Path
+) -> None:
+    text = experiments["case1"].read_text().replace('"../', f'"{CONFIGS}/')
+    long_run = tmp_path / "case1_20.toml"
+    long_run.write_text(text.replace("iterations = 6", "iterations = 20"))
+    result = runner.invoke(app, ["learn", str(long_run), "-o", str(tmp_path / "case1_20.h5")])
+    assert result.exit_code == 0, result.output
+    rms = _rms_per_execution(tmp_path / "case1_20.h5")
+    best = int(np.argmin(rms[1:])) + 1
+    assert 5 <= best <= 9 and rms[20] > 5 * rms[best]  # 0.01495 mm at 7, 0.1178 mm at 20
+    # the measured error's content in 50-80 Hz grows per iteration by the predicted factor there
+    doc = analysed(experiments, "case1")
+    predicted = doc["joints"][0]["rho_mean"]["factor_max"]  # 1.24 at 63 Hz
+    f = np.fft.rfftfreq(1792, TS)
+    band = (f > 50.0) & (f < 80.0)
+    with h5py.File(tmp_path / "case1_20.h5", "r") as h5:
+        content = []
+        for j in (10, 20):
+            eps_p2 = h5["executions"][str(j)]["eps"][()][:, 1]
+            content.append(np.linalg.norm(np.fft.rfft(eps_p2 - eps_p2.mean())[band]))
+    growth = (content[1] / content[0]) ** (1 / 10)
+    assert growth == pytest.approx(predicted, rel=0.05)
