@@ -272,6 +272,26 @@ def test_case5_noise_gain_matches_the_late_updates_within_1_5(experiments, stand
         assert j["gain_scale"]["mean"] == pytest.approx(1.05, abs=1e-9)  # uniform 5 %
 
 
+def test_per_link_model_error_gives_a_range_of_gains_and_says_what_is_left_out(
+    tmp_path: Path,
+) -> None:
+    robot = (CONFIGS / "robots/ra610_uncertain.toml").read_text()
+    robot = robot.replace('urdf = "ra610.urdf"', f'urdf = "{CONFIGS}/robots/ra610.urdf"')
+    (tmp_path / "per_link.toml").write_text(robot.replace('rule = "uniform"', 'rule = "per-link"'))
+    text = (CONFIGS / "experiments/case5_fixed_rho030_noisy.toml").read_text()
+    text = text.replace('"../', f'"{CONFIGS}/')
+    text = text.replace(f'"{CONFIGS}/robots/ra610_uncertain.toml"', f'"{tmp_path}/per_link.toml"')
+    (tmp_path / "exp.toml").write_text(text)
+    result = runner.invoke(app, ["analyze", str(tmp_path / "exp.toml"), "--json"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    scales = [j["gain_scale"] for j in doc["joints"]]
+    assert all(0.9 < s["min"] <= s["mean"] <= s["max"] < 1.1 for s in scales)
+    assert any(s["max"] - s["min"] > 1e-3 for s in scales)
+    assert any("couples the joints" in note for note in doc["notes"])
+    assert any("worst of the mean, smallest and largest" in note for note in doc["notes"])
+
+
 def test_fuzzy_regulator_is_analysed_over_its_reachable_rho_range(experiments) -> None:
     doc = analysed(experiments, "case6")
     rho = doc["rho"]

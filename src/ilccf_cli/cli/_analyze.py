@@ -24,7 +24,10 @@ PlotOpt = Annotated[
     typer.Option("--plot", help="Write the convergence plot (factor against frequency) to a PNG."),
 ]
 WindowOpt = Annotated[
-    int, typer.Option("--window", min=10, max=2000, help="Lifted window, samples.")
+    int,
+    typer.Option(
+        "--window", min=10, max=1000, help="Lifted window, samples (dense SVD: cost grows as N³)."
+    ),
 ]
 
 _HELP = (

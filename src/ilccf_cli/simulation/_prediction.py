@@ -7,8 +7,9 @@ What is modelled (per joint, see :mod:`ilccf_cli.learning._analysis` for the fac
   model, so the true loop is ``q̈ = M⁻¹ M̂ (Kp (r − q) − Kd q̇) + (an iteration-invariant
   term)``: per joint the gains are scaled by the diagonal of ``M⁻¹ M̂`` along the path (exactly
   1 + δ for the ``uniform`` rule; for ``per-link`` the mean over the path and, as the worst case,
-  its smallest and largest value: the factor reported is the worst of the three). The coupling
-  terms of ``M⁻¹ M̂`` off the diagonal are left out (below 1e-2 of the diagonal for 5 % per link).
+  its smallest and largest value: the factor reported is the worst of the three). The terms of
+  ``M⁻¹ M̂`` off the diagonal couple the joints; the per-joint model leaves them out (zero for
+  ``uniform``; up to 0.48 for 5 % per link, which a note then reports).
 - **Design model and learning filter.** The loop of the design (``Design.loop``) and its
   truncation N_e (a ``TruncatedLearner``) or none (``StateSpaceLearner``).
 - **Measurement.** The learning signal's low-pass filter F; quantization and noise do not change
@@ -71,7 +72,23 @@ RHO_LABELS = ("rho_min", "rho_mean", "rho_max")
 
 @dataclass(frozen=True)
 class RhoAnalysis:
-    """One joint at one ρ: the factor's figures."""
+    """One joint at one ρ.
+
+    Attributes
+    ----------
+    rho : float
+        The convergence parameter (1).
+    factor_dc, factor_max : float
+        The factor at 0 Hz and its largest value up to Nyquist (1).
+    factor_max_hz : float
+        Where the largest value is, Hz.
+    bands_above_1_hz : list of (float, float)
+        Frequency intervals (Hz) where the factor exceeds 1.
+    factor_error_band : float
+        The factor's RMS weighted by the power spectrum of the joint's baseline error.
+    lifted : LiftedFigures
+        Spectral radius and induced 2-norm of the lifted matrix over the window.
+    """
 
     rho: float
     factor_dc: float
@@ -84,19 +101,66 @@ class RhoAnalysis:
 
 @dataclass(frozen=True)
 class JointAnalysis:
-    """One joint: its models, the figures at each ρ and the noise gain."""
+    """One joint.
+
+    Attributes
+    ----------
+    name : str
+        Joint name.
+    gain_scale : tuple of float
+        Mean, smallest and largest diagonal of ``M⁻¹ M̂`` along the path (1).
+    per_rho : dict
+        :class:`RhoAnalysis` per label of :data:`RHO_LABELS`.
+    noise_rms_rad : float
+        RMS update that the measurement alone produces, rad per iteration.
+    factor : dict of ndarray
+        Per label, the factor (F,) on :attr:`AnalysisResult.f_hz`.
+    error_amplitude_rad : ndarray
+        Amplitude spectrum (S,) of the joint's baseline error on
+        :attr:`AnalysisResult.spectrum_hz`, rad.
+    """
 
     name: str
-    gain_scale: tuple[float, float, float]  # mean, min, max of diag(M⁻¹ M̂) along the path
+    gain_scale: tuple[float, float, float]
     per_rho: dict[str, RhoAnalysis]
     noise_rms_rad: float
-    factor: dict[str, FloatArray] = field(repr=False)  # against AnalysisResult.f_hz
-    error_amplitude_rad: FloatArray = field(repr=False)  # against AnalysisResult.spectrum_hz
+    factor: dict[str, FloatArray] = field(repr=False)
+    error_amplitude_rad: FloatArray = field(repr=False)
 
 
 @dataclass(frozen=True)
 class AnalysisResult:
-    """Everything ``ilccf analyze`` reports (see :func:`analyze`)."""
+    """Everything ``ilccf analyze`` reports (see :func:`analyze`).
+
+    Attributes
+    ----------
+    name, design, design_model : str
+        Experiment name, design name and the name of its design loop.
+    n_e : int or None
+        Truncation of the learning law (None: untruncated).
+    true_loop, measurement_filter : str
+        What the true loop and the learning measurement's filter are, in words.
+    window : int
+        Lifted window, samples.
+    rhos : dict
+        ``rho_min``, ``rho_mean``, ``rho_max``.
+    joints : list of JointAnalysis
+        Per joint.
+    error_band_hz : float
+        Upper end of the band holding 99 % of the baseline error's energy, Hz.
+    baseline_rms_position_mm : float
+        RMS position contour error of the baseline (from the true q), mm.
+    predicted_rms_position_mm : list of float
+        Predicted RMS position contour error of iterations 1, 2, …, mm (stops at the guard).
+    verdict, verdict_detail : str
+        The verdict and the figures it rests on.
+    notes : list of str
+        What the model leaves out for this experiment.
+    f_hz, spectrum_hz : ndarray
+        Frequency grid of the factors and of the error spectra, Hz.
+    elapsed_s : float
+        Wall time of :func:`analyze`, s.
+    """
 
     name: str
     design: str
@@ -170,16 +234,28 @@ class AnalysisResult:
         }
 
 
-def gain_scales(scenario: Scenario, stride: int = 16) -> FloatArray:
-    """Diagonal of ``M(q)⁻¹ M̂(q)`` along the path (every ``stride``-th sample): (N, m)."""
+def model_mismatch(scenario: Scenario, stride: int = 16) -> tuple[FloatArray, float]:
+    """``M(q)⁻¹ M̂(q)`` along the path (every ``stride``-th sample): its diagonal and coupling.
+
+    Returns
+    -------
+    diagonal : ndarray, shape (N, m)
+        The per-joint gain scale of the true loop (1 + δ for the uniform rule).
+    coupling : float
+        The largest off-diagonal magnitude along the path (0 for the uniform rule; up to 0.48
+        for 5 % per link with seed 0: the per-joint model leaves it out).
+    """
     if scenario.nominal_robot is scenario.true_robot:
-        return np.ones((1, scenario.true_robot.m))
-    out = []
+        return np.ones((1, scenario.true_robot.m)), 0.0
+    diagonal = []
+    coupling = 0.0
     for q in scenario.path.q[::stride]:
         M = scenario.true_robot.mass_matrix(q)
         M_hat = scenario.nominal_robot.mass_matrix(q)
-        out.append(np.diag(np.linalg.solve(M, M_hat)))
-    return np.array(out)
+        X = np.linalg.solve(M, M_hat)
+        diagonal.append(np.diag(X))
+        coupling = max(coupling, float(np.abs(X - np.diag(np.diag(X))).max()))
+    return np.array(diagonal), coupling
 
 
 def measurement_filter(config: MeasurementConfig, ts: float) -> Rational | None:
@@ -203,9 +279,19 @@ def design_filters(design: Design, joint: int) -> tuple[Operator | None, Operato
 
 def joint_models(
     design: Design, scenario: Scenario, config: ExperimentConfig
-) -> tuple[list[JointLearning], FloatArray]:
-    """Per-joint learning loops of an experiment, and the gain scales (3, m): mean, min, max."""
-    scales = gain_scales(scenario)
+) -> tuple[list[JointLearning], FloatArray, float]:
+    """Per-joint learning loops of an experiment.
+
+    Returns
+    -------
+    joints : list of JointLearning
+        One per joint, in the robot's joint order.
+    scales : ndarray, shape (3, m)
+        Mean, smallest and largest diagonal of ``M⁻¹ M̂`` along the path.
+    coupling : float
+        Largest off-diagonal magnitude of ``M⁻¹ M̂`` along the path, left out of the model.
+    """
+    scales, coupling = model_mismatch(scenario)
     summary = np.vstack([scales.mean(axis=0), scales.min(axis=0), scales.max(axis=0)])
     n_e = design.learner.n_e if isinstance(design.learner, TruncatedLearner) else None
     F = measurement_filter(config.measurement, scenario.ts)
@@ -227,7 +313,7 @@ def joint_models(
                 robustness=robustness,
             )
         )
-    return joints, summary
+    return joints, summary, coupling
 
 
 def joint_contour_error(eps: FloatArray, J: FloatArray, tangential: bool) -> FloatArray:
@@ -341,6 +427,8 @@ def rho_range(regulator: Regulator, baseline: Execution) -> dict[str, float]:
     if baseline.theta is None:
         raise InputError("rho_range: the baseline execution must be run with learning on")
     observed = baseline.theta[:, :5]
+    if baseline.universes is not None:  # taken from the baseline, as `learn` does
+        regulator = regulator.with_universes(baseline.universes)
     if regulator.kind == "fixed":
         rho = float(observed[0, 0])
         return dict(zip(RHO_LABELS, (rho, rho, rho), strict=True))
@@ -426,7 +514,7 @@ def analyze(
     run(scenario, settings, design, regulator, done.append, measurement)
     baseline = done[0]
     rhos = rho_range(regulator, baseline)
-    joints_model, scales = joint_models(design, scenario, config)
+    joints_model, scales, coupling = joint_models(design, scenario, config)
 
     q_true = baseline.response.q
     eps, J, e_pos, _ = _measured_errors(scenario, q_true, design.tangential)
@@ -495,7 +583,7 @@ def analyze(
         config.guard.max_position_error_mm,
     )
     verdict, detail = _verdict(joints, predicted, baseline_mm)
-    notes = _notes(config, design, scales)
+    notes = _notes(config, design, scales, coupling)
     n_e = design.learner.n_e if isinstance(design.learner, TruncatedLearner) else None
     ticks = scenario.servo_ticks
     result = AnalysisResult(
@@ -526,12 +614,14 @@ def analyze(
         notes=notes,
         f_hz=f_hz,
         spectrum_hz=spectrum_hz,
+        elapsed_s=time.perf_counter() - start,
     )
-    object.__setattr__(result, "elapsed_s", time.perf_counter() - start)
     return result
 
 
-def _notes(config: ExperimentConfig, design: Design, scales: FloatArray) -> list[str]:
+def _notes(
+    config: ExperimentConfig, design: Design, scales: FloatArray, coupling: float
+) -> list[str]:
     """What the per-joint model leaves out for this experiment."""
     notes = []
     measurement = config.measurement
@@ -553,5 +643,10 @@ def _notes(config: ExperimentConfig, design: Design, scales: FloatArray) -> list
         notes.append(
             "per-link model error: the factor is the worst of the mean, smallest and "
             "largest diag(M⁻¹M̂) along the path"
+        )
+    if coupling > 1e-3:
+        notes.append(
+            f"M⁻¹M̂ couples the joints by up to {coupling:.3g} off its diagonal along the path: "
+            "the per-joint factor leaves that out"
         )
     return notes
