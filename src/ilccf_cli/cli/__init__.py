@@ -6,8 +6,9 @@ from ilccf_cli.cli._app import app
 def _register() -> None:
     # Each command module registers itself on `app` when imported.
     from ilccf_cli.cli import (  # noqa: F401
+        _analyze,
         _export,
-        _fuzzy,  # noqa: F401
+        _fuzzy,
         _report,
         _run,
         _timing,
