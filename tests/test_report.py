@@ -14,7 +14,14 @@ from typer.testing import CliRunner
 from ilccf_cli.cli import app
 from ilccf_cli.errors import InputError
 from ilccf_cli.report import load_run, summarize
-from ilccf_cli.report._figures import magnified, nice_factor
+from ilccf_cli.report._figures import (
+    _dodge,
+    common_factors,
+    fixed_rho,
+    magnified,
+    nice_factor,
+    run_colours,
+)
 from ilccf_cli.storage import RunWriter
 
 from .conftest import CONFIGS
@@ -385,8 +392,8 @@ def test_plots_of_real_runs_write_every_figure(
     expected = {"fig09_rms_position.png", "fig10_rms_orientation.png"}
     expected |= {"fig19_best_position.png", "fig20_best_orientation.png"}
     for name in chosen:
-        expected |= {f"fig05_path3d_{name}.png", f"fig08_rho_{name}.png"}
-        expected |= {f"fig11_profiles_{name}.png"}
+        expected |= {f"fig05_path3d_{name}.png", f"fig11_profiles_{name}.png"}
+    expected |= {"fig08_rho_case4_ilccfi.png"}  # fuzzy only: a fixed rho is a reference line
     written = {p.name for p in out.iterdir()}
     assert written == expected
     for name in written:
@@ -399,3 +406,40 @@ def test_an_unwritable_plots_folder_is_refused_before_any_output(synthetic: Path
     assert code == 2
     assert "ilccf-no-such-folder/fig09_rms_position.png: cannot write in /proc" in output
     assert "Position" not in stdout
+
+
+def test_every_run_keeps_its_colour_and_runs_are_dodged_apart() -> None:
+    # The colour of a run depends on its place in the report, not on which runs a figure draws.
+    assert run_colours(3) == ["C0", "C1", "C2"] and run_colours(12)[10] == "C0"
+    offsets = [_dodge(i, 4) for i in range(4)]
+    assert offsets == sorted(offsets) and len(set(offsets)) == 4
+    assert max(offsets) - min(offsets) <= 0.5 and _dodge(0, 1) == 0.0
+
+
+def test_common_magnification_is_shared_by_role_across_runs(synthetic: Path) -> None:
+    run = load_run(synthetic)  # radius 0.02 m
+    on_circle = np.array([[0.02, 0.0, 0.0]])
+    baseline_1, best_1 = on_circle * [[1.5, 1, 1]], on_circle * [[1.001, 1, 1]]  # 10 mm, 20 um
+    baseline_2, best_2 = on_circle * [[1.1, 1, 1]], on_circle * [[1.0001, 1, 1]]  # 2 mm, 2 um
+    positions = {
+        0: [("baseline", baseline_1), ("best", best_1)],
+        1: [("baseline", baseline_2), ("best", best_2)],
+    }
+    factors = common_factors([run, run], positions)
+    # The largest deviation of each role sets its factor: R/6 / 10 mm -> 0.33 -> 1; R/6 / 20 um
+    # -> 166.7 -> 100; every run gets the same factors.
+    assert factors == {0: [1.0, 100.0], 1: [1.0, 100.0]}
+
+
+def test_fixed_rho_is_read_from_theta_of_a_fixed_run(synthetic: Path) -> None:
+    run = load_run(synthetic)
+    assert fixed_rho(run) is None  # the synthetic run is fuzzy
+    with h5py.File(synthetic, "a") as h5:
+        h5.attrs["regulator"] = "fixed"
+    assert fixed_rho(load_run(synthetic)) == pytest.approx(0.2)  # theta of its baseline
+
+
+def test_a_bad_magnification_is_refused(synthetic: Path, tmp_path: Path) -> None:
+    code, _, output = report(synthetic, "--plots", tmp_path / "f", "--magnify", "-3")
+    assert code == 2 and "--magnify: expected auto, common or a positive number" in output
+    assert not (tmp_path / "f").exists()

@@ -339,8 +339,8 @@ def evaluate(
 _AXIS = {
     "eps_p1": "|eps_p1| (m^2)",
     "eps_p2": "|eps_p2| (m)",
-    "eps_o1": "|eps_o1|",
-    "eps_o2": "|eps_o2|",
+    "eps_o1": "|eps_o1| (1: tool-axis component)",
+    "eps_o2": "|eps_o2| (1: tool-axis component)",
     "eps_q6": "|eps_q6| (rad)",
 }
 

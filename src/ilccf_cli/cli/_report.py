@@ -228,6 +228,19 @@ def _positions(runs: Sequence[RunData], summaries: Sequence[RunSummary]) -> dict
     return out
 
 
+def _magnification(text: str) -> str | float:
+    """``--magnify``: auto, common or a positive number; InputError otherwise."""
+    if text in ("auto", "common"):
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0.0 and np.isfinite(value)):
+        raise InputError(f"--magnify: expected auto, common or a positive number, found {text!r}")
+    return value
+
+
 _HELP = (
     "Print the paper's results table for run files side by side and draw its figures.\n\n"
     "Best iteration: the learning iteration (j >= 1) with the smallest RMS position contour "
@@ -239,8 +252,21 @@ _HELP = (
 
 @app.command(help=_HELP)
 @handle_errors
-def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) -> None:
+def report(
+    runs: RunsArg,
+    json_output: JsonOpt = False,
+    plots: PlotsOpt = None,
+    magnify: Annotated[
+        str,
+        typer.Option(
+            "--magnify",
+            help="Figure 5's magnification of the deviations from the circle: auto (each curve "
+            "its own), common (one for all baselines, one for all best iterations), or a number.",
+        ),
+    ] = "auto",
+) -> None:
     """Print the paper's results table for run files and draw its figures (see ``_HELP``)."""
+    factor = _magnification(magnify)
     loaded = [load_run(file) for file in runs]  # every file checked before any output
     if plots is not None and plots.exists() and not plots.is_dir():
         raise InputError(f"--plots {plots}: exists and is not a folder")
@@ -268,8 +294,14 @@ def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) 
             for table in _per_execution_tables(summaries, labels, quantity, console.width):
                 console.print(table)
     if plots is not None:
-        written = write_figures(plots, loaded, summaries, _positions(loaded, summaries))
         out = err_console if json_output else console
+        with out.status("drawing figures…") as status:
+
+            def drawn(path: Path) -> None:
+                status.update(f"drawing figures… {path.name} written")
+
+            positions = _positions(loaded, summaries)
+            written = write_figures(plots, loaded, summaries, positions, factor, drawn)
         out.print(
             f"wrote {len(written)} figure(s) to {plots}/: " + ", ".join(p.name for p in written)
         )

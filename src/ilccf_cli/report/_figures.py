@@ -9,7 +9,8 @@ file                                       content (paper figure)
 =========================================  ====================================================
 ``fig05_path3d_<run>.png``                 desired circle and the measured tool path of the
                                            baseline and the best iteration, errors magnified (5)
-``fig08_rho_<run>.png``                    Theta(k) over time across all executions (8)
+``fig08_rho_<run>.png``                    Theta(k) over time across all executions, fuzzy
+                                           runs; fixed-rho runs as reference lines (8)
 ``fig09_rms_position.png``                 RMS position contour error against iteration (9)
 ``fig10_rms_orientation.png``              RMS orientation contour error against iteration (10)
 ``fig11_profiles_<run>.png``               contour errors over time at the baseline, the 1st,
@@ -24,7 +25,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,35 @@ _PROFILE_COLOURS = ("0.45", "tab:orange", "tab:green", "tab:blue")
 _THETA_LABELS = {
     "fuzzy-independent": ((0, r"$\rho_p$"), (2, r"$\rho_o$"), (4, r"$\rho_{q6}$")),
 }
+
+
+def run_colours(count: int) -> list[str]:
+    """One colour per run, in the order of the report's runs.
+
+    The same run has the same colour in every figure of a report.
+    """
+    palette = [f"C{i}" for i in range(10)]
+    return [palette[i % len(palette)] for i in range(count)]
+
+
+def _dodge(i: int, count: int) -> float:
+    """Horizontal offset of run i's markers on an iteration axis.
+
+    Runs then do not hide each other's points and best-iteration stars (the offsets span at most
+    half an iteration).
+    """
+    if count <= 1:
+        return 0.0
+    return (i - (count - 1) / 2.0) * min(0.5 / count, 0.08)
+
+
+def _log_ticks(ax: Any) -> None:
+    """Label a log y axis at 1, 2 and 5 times every power of ten, not only at the decades."""
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator
+
+    ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=np.arange(1.0, 10.0)))
 
 
 def _figure(width: float, height: float) -> Any:
@@ -126,13 +156,15 @@ def path3d_figure(
     name: str,
     run: RunData,
     curves: Sequence[tuple[str, FloatArray]],
+    factors: Sequence[float] | None = None,
 ) -> Path:
     """Figure 5: the circle in 3-D with measured tool paths, each deviation magnified.
 
-    Each measured path is drawn with its deviation from the circle magnified by its own factor
-    (1, 2 or 5 times a power of ten, shown in the legend) so that its largest deviation is
-    about a sixth of the radius: the baseline and a best iteration a thousand times smaller
-    are both visible.
+    By default each measured path is drawn with its deviation from the circle magnified by its
+    own factor (1, 2 or 5 times a power of ten, shown in the legend) so that its largest
+    deviation is about a sixth of the radius: the baseline and a best iteration a thousand times
+    smaller are both visible. ``factors`` (one per curve) sets them instead, so that runs can be
+    compared by eye (``report --magnify``).
 
     Parameters
     ----------
@@ -144,6 +176,8 @@ def path3d_figure(
         The run (desired path and circle).
     curves : sequence of (str, ndarray)
         (label, P) pairs, P shape (N, 3) measured tool positions, m.
+    factors : sequence of float, optional
+        Magnification of each curve's deviation.
 
     Returns
     -------
@@ -164,10 +198,12 @@ def path3d_figure(
     ax.plot(*(scale * circle.T), color="black", lw=1.4, ls="--", label="desired circle")
     colours = ("tab:red", "tab:blue", "tab:green", "tab:purple")
     extent = [scale * circle]
-    for (label, P), colour in zip(curves, colours, strict=False):
-        deviation = np.linalg.norm(P - magnified(P, c, R, n, 0.0), axis=1)
-        worst = float(np.nanmax(deviation)) if len(deviation) else 0.0
-        factor = nice_factor(R / 6.0 / worst) if worst > 0.0 else 1.0
+    for i, ((label, P), colour) in enumerate(zip(curves, colours, strict=False)):
+        worst = largest_deviation(run, P)
+        if factors is not None:
+            factor = factors[i]
+        else:
+            factor = nice_factor(R / 6.0 / worst) if worst > 0.0 else 1.0
         M = scale * magnified(P, c, R, n, factor)
         extent.append(M[np.all(np.isfinite(M), axis=1)])
         text = f"{label}: deviation ×{factor:g} (max {scale * worst:.3g} mm)"
@@ -189,9 +225,33 @@ def path3d_figure(
     ax.set_box_aspect((1.0, 1.0, 1.0))
     _equal_limits(ax, np.vstack(extent))
     ax.view_init(elev=22.0, azim=15.0)
-    ax.set_title(f"{name}: tool path around the circle (paper Figure 5)")
+    status = "" if run.status == "complete" else f" [{run.status}]"
+    ax.set_title(f"{name}{status}: tool path around the circle (paper Figure 5)")
     ax.legend(loc="upper left", fontsize="small")
     return _save(fig, out)
+
+
+def largest_deviation(run: RunData, P: FloatArray) -> float:
+    """Largest distance (m) of the points P (N, 3) from the run's circle (0 for no points)."""
+    c, R, n = run.center, run.radius, run.normal / np.linalg.norm(run.normal)
+    deviation = np.linalg.norm(P - magnified(P, c, R, n, 0.0), axis=1)
+    return float(np.nanmax(deviation)) if len(deviation) else 0.0
+
+
+def common_factors(
+    runs: Sequence[RunData], positions: Mapping[int, Sequence[tuple[str, FloatArray]]]
+) -> dict[int, list[float]]:
+    """One magnification per curve role across runs: every baseline shares one, every best one.
+
+    Each role's factor makes the largest deviation among its curves about a sixth of the
+    radius, so that the best iterations of several runs are drawn to the same scale.
+    """
+    worst: dict[int, float] = {}
+    for i, curves in positions.items():
+        for role, (_, P) in enumerate(curves):
+            worst[role] = max(worst.get(role, 0.0), largest_deviation(runs[i], P) / runs[i].radius)
+    factor = {role: nice_factor(1.0 / 6.0 / w) if w > 0.0 else 1.0 for role, w in worst.items()}
+    return {i: [factor[role] for role in range(len(curves))] for i, curves in positions.items()}
 
 
 def _equal_limits(ax: Any, points: FloatArray) -> None:
@@ -205,13 +265,30 @@ def _equal_limits(ax: Any, points: FloatArray) -> None:
 # --- Figure 8 ------------------------------------------------------------------------------------
 
 
-def rho_figure(out: Path, name: str, run: RunData) -> Path | None:
+def fixed_rho(run: RunData) -> float | None:
+    """The constant rho of a fixed-regulator run (None for a fuzzy run or no Theta stored)."""
+    if run.regulator != "fixed":
+        return None
+    theta = next((e.theta for e in run.executions if e.theta is not None), None)
+    return None if theta is None else float(np.asarray(theta)[0, 0])
+
+
+def rho_figure(
+    out: Path,
+    name: str,
+    run: RunData,
+    references: Sequence[tuple[str, float, str]] = (),
+    colour: str = "tab:blue",
+) -> Path | None:
     """Figure 8: the convergence parameters over time, executions one after the other.
 
-    Returns None (and writes nothing) when no execution of the run stores Theta.
+    Drawn for a run whose Theta varies (a fuzzy regulator); the fixed-rho runs of the same report
+    are drawn as horizontal reference lines, ``references`` = (label, rho, colour). Returns None
+    (and writes nothing) for a fixed-rho run (its figure would be a flat line) or a run that
+    stores no Theta.
     """
     stored = [e for e in run.executions if e.theta is not None]
-    if not stored:
+    if not stored or run.regulator == "fixed":
         return None
     T = len(run.time) - 1
     ts = run.ts
@@ -222,10 +299,14 @@ def rho_figure(out: Path, name: str, run: RunData) -> Path | None:
         for e in stored:
             t = (e.index * T + np.arange(1, T + 1)) * ts
             theta = np.asarray(e.theta)
-            ax.plot(t, theta[:, column], lw=0.8, color="tab:blue")
+            ax.plot(t, theta[:, column], lw=0.8, color=colour)
         for e in run.executions:
             ax.axvline(e.index * T * ts, color="0.6", lw=0.6, ls=":")
-        ax.set_ylabel(f"{label} (1)")
+        for ref_label, rho, colour in references:
+            ax.axhline(rho, color=colour, lw=1.0, ls="--", label=f"fixed ρ = {rho:g} ({ref_label})")
+        if references and ax is axes[0]:
+            ax.legend(fontsize="x-small", loc="lower right")
+        ax.set_ylabel(label)
         ax.set_ylim(0.0, 1.0)
         ax.grid(True, alpha=0.3)
     top = axes[0]
@@ -253,9 +334,17 @@ def rho_figure(out: Path, name: str, run: RunData) -> Path | None:
 
 
 def rms_figure(
-    out: Path, summaries: Sequence[RunSummary], labels: Sequence[str], quantity: str
+    out: Path,
+    summaries: Sequence[RunSummary],
+    labels: Sequence[str],
+    quantity: str,
+    colours: Sequence[str] | None = None,
 ) -> Path:
     """Figures 9 and 10: RMS contour error against iteration, every run, log scale.
+
+    Each run's points are shifted a little sideways (so that runs sharing a value, the
+    baselines or the best iterations, stay visible); a run that stopped before its last
+    iteration ends in a cross with its status; the true RMS error is dashed.
 
     Parameters
     ----------
@@ -267,6 +356,8 @@ def rms_figure(
         Their legend names.
     quantity : {"position", "orientation"}
         Position (mm) or orientation (rad) contour error.
+    colours : sequence of str, optional
+        One colour per run (default: :func:`run_colours`).
 
     Returns
     -------
@@ -276,35 +367,48 @@ def rms_figure(
     key, unit = (
         ("rms_position_mm", "mm") if quantity == "position" else ("rms_orientation_rad", "rad")
     )
+    colours = list(colours) if colours is not None else run_colours(len(summaries))
     fig = _figure(7.5, 4.6)
     ax = fig.add_subplot()
     last = 0
     any_true = False
-    for summary, label in zip(summaries, labels, strict=True):
-        index = np.array([e.index for e in summary.executions])
+    count = len(summaries)
+    for i, (summary, label, colour) in enumerate(zip(summaries, labels, colours, strict=True)):
+        shift = _dodge(i, count)
+        index = np.array([e.index for e in summary.executions], dtype=float) + shift
         values = _positive(np.array([getattr(e, key) for e in summary.executions]))
         if summary.status != "complete":
             label = f"{label} ({summary.status})"
-        (line,) = ax.plot(index, values, marker="o", ms=4, lw=1.2, label=label)
-        true = [(e.index, e.true[key]) for e in summary.executions if key in e.true]
+        ax.plot(index, values, marker="o", ms=4, lw=1.2, label=label, color=colour)
+        true = [(e.index + shift, e.true[key]) for e in summary.executions if key in e.true]
         if true:
             t_index, t_values = np.array(true).T
-            ax.plot(t_index, _positive(t_values), ls="--", lw=1.0, color=line.get_color())
+            ax.plot(t_index, _positive(t_values), ls="--", lw=1.0, color=colour)
             any_true = True
+        if summary.status != "complete" and len(index):
+            ax.plot(index[-1], values[-1], marker="X", ms=11, color=colour, mec="black", ls="none")
+            ax.annotate(
+                summary.status,
+                (index[-1], values[-1]),
+                textcoords="offset points",
+                xytext=(6, 4),
+                fontsize="x-small",
+                color=colour,
+            )
         best = summary.best if quantity == "position" else summary.best_orientation
         if best is not None:
             ax.plot(
-                best.index,
+                best.index + shift,
                 getattr(best, key),
                 marker="*",
                 ms=13,
-                color=line.get_color(),
+                color=colour,
                 markeredgecolor="black",
                 markeredgewidth=0.6,
                 ls="none",
             )
         if len(index):
-            last = max(last, int(index.max()))
+            last = max(last, int(round(index.max() - shift)))
     ax.plot(
         [],
         [],
@@ -318,11 +422,12 @@ def rms_figure(
     if any_true:
         ax.plot([], [], ls="--", lw=1.0, color="0.4", label="true error (from q), dashed")
     ax.set_yscale("log")
+    _log_ticks(ax)
     ax.set_xticks(range(last + 1))
     ax.set_xticklabels(["baseline" if j == 0 else str(j) for j in range(last + 1)])
     ax.set_xlabel("iteration")
     ax.set_ylabel(f"RMS {quantity} contour error ({unit})")
-    ax.grid(True, which="both", alpha=0.3)
+    ax.grid(True, which="major", alpha=0.3)
     ax.legend(fontsize="small")
     figure = 9 if quantity == "position" else 10
     ax.set_title(f"RMS {quantity} contour error against iteration (paper Figure {figure})")
@@ -432,8 +537,12 @@ def best_figure(
     summaries: Sequence[RunSummary],
     labels: Sequence[str],
     quantity: str,
+    colours: Sequence[str] | None = None,
 ) -> Path:
     """Figures 19 and 20: each run's contour error over time at its best iteration.
+
+    Small multiples: one panel per run with a best iteration, on shared axes, so that noisy
+    curves do not hide each other; the true error dashed in each panel.
 
     Parameters
     ----------
@@ -447,6 +556,8 @@ def best_figure(
         Their legend names.
     quantity : {"position", "orientation"}
         Position (mm; best by RMS position) or orientation (rad; best by RMS orientation).
+    colours : sequence of str, optional
+        One colour per run (default: :func:`run_colours`).
 
     Returns
     -------
@@ -454,54 +565,70 @@ def best_figure(
         ``out``.
     """
     attr, unit = ("e_position_mm", "mm") if quantity == "position" else ("e_orientation_rad", "rad")
-    fig = _figure(9.0, 4.6)
-    ax = fig.add_subplot()
-    drawn, end = 0, 0.0
-    any_true = False
-    for run, summary, label in zip(runs, summaries, labels, strict=True):
+    colours = list(colours) if colours is not None else run_colours(len(runs))
+    chosen = []
+    for run, summary, label, colour in zip(runs, summaries, labels, colours, strict=True):
         best = summary.best if quantity == "position" else summary.best_orientation
-        if best is None:
-            continue
-        e = next(x for x in run.executions if x.index == best.index)
-        (line,) = ax.plot(
-            run.time[1:],
-            _positive(getattr(e, attr)),
-            lw=0.9,
-            label=f"{label} (iteration {best.index})",
-        )
+        if best is not None:
+            e = next(x for x in run.executions if x.index == best.index)
+            chosen.append((run, e, label, colour))
+    figure = 19 if quantity == "position" else 20
+    title = f"{quantity.capitalize()} contour error at the best iteration (paper Figure {figure})"
+    fig = _figure(9.0, 1.2 + 1.5 * max(1, len(chosen)))
+    if not chosen:
+        ax = fig.add_subplot()
+        ax.text(0.5, 0.5, "no run has a learning iteration", ha="center", va="center")
+        ax.set_axis_off()
+        fig.suptitle(title)
+        return _save(fig, out)
+    axes = fig.subplots(len(chosen), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
+    for ax, (run, e, label, colour) in zip(axes, chosen, strict=True):
+        ax.plot(run.time[1:], _positive(getattr(e, attr)), lw=0.8, color=colour)
         true_signal = getattr(e, attr.replace("_mm", "_true_mm").replace("_rad", "_true_rad"))
         if true_signal is not None:
-            ax.plot(run.time[1:], _positive(true_signal), lw=0.7, ls="--", color=line.get_color())
-            any_true = True
-        end = max(end, float(run.time[-1]))
-        drawn += 1
-    if not drawn:
-        ax.text(
-            0.5,
-            0.5,
-            "no run has a learning iteration",
-            ha="center",
-            va="center",
-            transform=ax.transAxes,
-        )
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel(f"{quantity} contour error ({unit})")
-    if any_true:
-        ax.plot([], [], ls="--", lw=0.7, color="0.4", label="true error (from q), dashed")
-    if drawn:
+            ax.plot(run.time[1:], _positive(true_signal), lw=0.6, ls="--", color="black")
         ax.set_yscale("log")
-        _floor(ax)
-        ax.set_xlim(0.0, end)
-        fig.legend(fontsize="small", loc="outside lower center", ncols=2)
-    ax.grid(True, which="both", alpha=0.3)
-    figure = 19 if quantity == "position" else 20
-    ax.set_title(
-        f"{quantity.capitalize()} contour error at the best iteration (paper Figure {figure})"
-    )
+        ax.grid(True, which="both", alpha=0.3)
+        ax.text(
+            0.01,
+            0.96,
+            f"{label}: iteration {e.index}",
+            transform=ax.transAxes,
+            va="top",
+            fontsize="small",
+            color=colour,
+            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1.5},
+        )
+    # One y range for every panel: down to a thirtieth of the smallest curve's median.
+    curves = [_positive(getattr(e, attr)) for _, e, _, _ in chosen]
+    finite = [c[np.isfinite(c)] for c in curves]
+    finite = [c for c in finite if c.size]
+    if finite:
+        axes[0].set_ylim(
+            min(float(np.median(c)) for c in finite) / 30.0,
+            2.0 * max(float(np.max(c)) for c in finite),
+        )
+    axes[-1].set_xlim(0.0, max(float(run.time[-1]) for run, *_ in chosen))
+    axes[-1].set_xlabel("time (s)")
+    fig.supylabel(f"{quantity} contour error ({unit}); true (from q) dashed")
+    fig.suptitle(title)
     return _save(fig, out)
 
 
 # --- all report figures --------------------------------------------------------------------------
+
+
+class _Written(list[Path]):
+    """The list of written figures, telling a callback of each one as it is added."""
+
+    def __init__(self, callback: Callable[[Path], None] | None) -> None:
+        super().__init__()
+        self._callback = callback
+
+    def append(self, path: Path) -> None:  # noqa: D102 - list.append
+        super().append(path)
+        if self._callback is not None:
+            self._callback(path)
 
 
 def unique_labels(runs: Sequence[RunData]) -> list[str]:
@@ -517,6 +644,8 @@ def write_figures(
     runs: Sequence[RunData],
     summaries: Sequence[RunSummary],
     positions: Mapping[int, Sequence[tuple[str, FloatArray]]],
+    magnify: str | float = "auto",
+    on_written: Callable[[Path], None] | None = None,
 ) -> list[Path]:
     """Write every report figure into ``directory``.
 
@@ -531,6 +660,11 @@ def write_figures(
     positions : mapping of int to sequence of (str, ndarray)
         Per index into ``runs``, the (label, P) measured tool paths for Figure 5, P shape
         (N, 3) in m; a run missing here gets no Figure 5.
+    magnify : "auto", "common" or float
+        Figure 5's magnification of the deviations: each curve its own (auto), one for all the
+        baselines and one for all the best iterations of the report (common), or this factor.
+    on_written : callable, optional
+        Called with each file as soon as it is written (progress display).
 
     Returns
     -------
@@ -539,34 +673,49 @@ def write_figures(
     """
     labels = unique_labels(runs)
     slugs = [slug(label) for label in labels]
-    written: list[Path] = []
+    colours = run_colours(len(runs))
+    written = _Written(on_written)
+    if magnify == "common":
+        factors: dict[int, list[float]] | None = common_factors(runs, positions)
+    elif magnify == "auto":
+        factors = None
+    else:
+        factors = {i: [float(magnify)] * len(c) for i, c in positions.items()}
     for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
         if positions.get(i):
-            written.append(
-                path3d_figure(directory / f"fig05_path3d_{slugs[i]}.png", label, run, positions[i])
-            )
+            out = directory / f"fig05_path3d_{slugs[i]}.png"
+            chosen = factors[i] if factors is not None else None
+            written.append(path3d_figure(out, label, run, positions[i], chosen))
+    references = [
+        (label, rho, colour)
+        for run, label, colour in zip(runs, labels, colours, strict=True)
+        if (rho := fixed_rho(run)) is not None
+    ]
     for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
-        done = rho_figure(directory / f"fig08_rho_{slugs[i]}.png", label, run)
+        out = directory / f"fig08_rho_{slugs[i]}.png"
+        done = rho_figure(out, label, run, references, colours[i])
         if done is not None:
             written.append(done)
-    written.append(rms_figure(directory / "fig09_rms_position.png", summaries, labels, "position"))
-    written.append(
-        rms_figure(directory / "fig10_rms_orientation.png", summaries, labels, "orientation")
-    )
+    for figure, quantity in (
+        ("fig09_rms_position", "position"),
+        ("fig10_rms_orientation", "orientation"),
+    ):
+        written.append(
+            rms_figure(directory / f"{figure}.png", summaries, labels, quantity, colours)
+        )
     for i, (run, summary, label) in enumerate(zip(runs, summaries, labels, strict=True)):
         if run.executions:
             written.append(
                 profiles_figure(directory / f"fig11_profiles_{slugs[i]}.png", label, run, summary)
             )
-    written.append(
-        best_figure(directory / "fig19_best_position.png", runs, summaries, labels, "position")
-    )
-    written.append(
-        best_figure(
-            directory / "fig20_best_orientation.png", runs, summaries, labels, "orientation"
+    for figure, quantity in (
+        ("fig19_best_position", "position"),
+        ("fig20_best_orientation", "orientation"),
+    ):
+        written.append(
+            best_figure(directory / f"{figure}.png", runs, summaries, labels, quantity, colours)
         )
-    )
-    return written
+    return list(written)
 
 
 # --- Figure 21 -----------------------------------------------------------------------------------
