@@ -197,3 +197,38 @@ def test_a_run_name_that_is_not_a_plain_file_name_is_refused(configs: Path) -> N
     edit(configs / CASE1, 'name = "case1_fixed_rho025"', 'name = "../escape"')
     code, out = run_validate(configs)
     assert code == 2 and "field 'name'" in out and "'../escape'" in out
+
+
+def test_a_misspelt_tool_frame_gets_a_did_you_mean(configs: Path) -> None:
+    edit(configs / "robots/ra610.toml", 'tool_frame = "tool"', 'tool_frame = "tol"')
+    code, out = run_validate(configs)
+    assert code == 2 and "tool frame 'tol' not in the model; did you mean 'tool'" in out, out
+
+
+def test_a_robot_file_given_as_experiment_is_named_as_such(configs: Path) -> None:
+    result = runner.invoke(app, ["validate", str(configs / "robots/ra610.toml")])
+    assert result.exit_code == 2
+    text = " ".join(result.output.split())
+    assert "ra610.toml: this is a robot file; expected an experiment file" in text, text
+    result = runner.invoke(app, ["validate", str(configs / "paths/circle_r20.toml")])
+    assert "this is a path file; expected an experiment file" in " ".join(result.output.split())
+
+
+def test_velocity_true_may_be_written_as_a_toml_boolean(configs: Path) -> None:
+    exp = configs / CASE1
+    exp.write_text(exp.read_text() + "\n")
+    edit(exp, "[measurement]\n", "[measurement]\nvelocity = true\n")
+    code, out = run_validate(configs)
+    assert code == 0, out
+
+
+def test_a_tool_pointing_away_from_the_solution_says_so(configs: Path) -> None:
+    edit(
+        configs / "paths/circle_r20.toml",
+        "tool_axis = [0.0, 0.0, -1.0]",
+        "tool_axis = [0.0, 0.0, 1.0]",
+    )
+    code, out = run_validate(configs)
+    assert code == 2
+    # Newton converges (residual ~1e-16) onto the pose whose tool points the other way.
+    assert "tool axis reversed" in out and "residual" not in out, out

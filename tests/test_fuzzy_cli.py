@@ -277,3 +277,15 @@ def test_eval_fixed_regulator(tmp_path: Path) -> None:
     result = runner.invoke(app, ["fuzzy", "eval", str(config)], input="1,2,3,4,5\n\n0,0,0,0,0\n")
     assert result.exit_code == 0
     assert result.stdout == "0.25,0.25,0.25,0.25,0.25\n" * 2
+
+
+def test_fuzzy_eval_prints_a_header_row_on_request() -> None:
+    result = runner.invoke(
+        app,
+        ["fuzzy", "eval", str(CONFIGS / "ilccfi_paper.toml"), "-", "--header"],
+        input="0,0,0,0,0\n",
+    )
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    assert lines[0] == "theta_p1,theta_p2,theta_o1,theta_o2,theta_q6"
+    assert len(lines[1].split(",")) == 5

@@ -306,6 +306,10 @@ def evaluate(
             show_default=False,
         ),
     ] = None,
+    header: Annotated[
+        bool,
+        typer.Option("--header", help="Print a header row: theta_p1,…,theta_q6."),
+    ] = False,
 ) -> None:
     """Print the diagonal of Theta for every input row, as CSV at full precision."""
     regulator = load_regulator(config)
@@ -321,6 +325,8 @@ def evaluate(
     else:
         text, source = read_text(Path(inputs), "CSV file"), inputs
     eps = parse_error_csv(text, source)
+    if header:
+        typer.echo(",".join(f"theta_{name.removeprefix('eps_')}" for name in INPUT_NAMES))
     if eps.shape[0] == 0:
         return
     out = regulator.evaluate(eps)

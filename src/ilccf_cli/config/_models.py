@@ -8,13 +8,25 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
 
 
 class Strict(BaseModel):
     """Base of every config model: unknown keys are errors, values are frozen."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _true_as_text(value: object) -> object:
+    """TOML ``true`` for a choice whose option is named "true" (``velocity = true``)."""
+    return "true" if value is True else value
 
 
 def _positive(values: list[float], name: str) -> list[float]:
@@ -296,7 +308,7 @@ class MeasurementConfig(Strict):
     servo: list[Stage] = Field(
         default=[], description="Stages applied to the servo's position feedback."
     )
-    velocity: Literal["true", "difference"] = Field(
+    velocity: Annotated[Literal["true", "difference"], BeforeValidator(_true_as_text)] = Field(
         default="true",
         description="Servo velocity feedback: the true velocity, or the backward difference of the "
         "servo's position feedback over one tick.",

@@ -36,6 +36,10 @@ def load_toml(path: Path) -> tuple[dict[str, Any], str]:
         raise InputError(f"{path}: invalid TOML: {exc}") from None
 
 
+def _article(word: str) -> str:
+    return "an" if word[0] in "aeiou" else "a"
+
+
 def locate(text: str, loc: tuple[int | str, ...]) -> int | None:
     """Return the 1-based line of the key at pydantic location ``loc`` in TOML ``text``, if found.
 
@@ -114,11 +118,40 @@ def _data_path(data: Any, loc: tuple[Any, ...], missing: bool) -> tuple[Any, ...
     return tuple(path)
 
 
+#: Keys that tell the kinds of config file apart, in the order they are tried.
+KIND_KEYS = (
+    ("experiment", ("learning", "regulator", "robot", "path")),
+    ("robot", ("urdf", "tool_frame", "gains")),
+    ("path", ("circle", "feedrate", "sample_time_s", "segments")),
+    ("regulator", ("tables", "operators", "output")),
+    ("sweep", ("base", "axes", "grid", "zip", "monte_carlo")),
+)
+
+
+def file_kind(data: dict[str, Any]) -> str | None:
+    """The kind of config a TOML table looks like (most top-level keys in common), or None."""
+    scores = {kind: sum(key in data for key in keys) for kind, keys in KIND_KEYS}
+    kind, score = max(scores.items(), key=lambda item: item[1])
+    return kind if score else None
+
+
 def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
-    """Validate ``data`` against ``model``; on failure raise one InputError line (first error)."""
+    """Validate ``data`` against ``model``; on failure raise one InputError line (first error).
+
+    A file of another kind (a robot TOML where an experiment is expected, say) is named as such
+    instead of listing every key that does not fit.
+    """
     try:
         return model.model_validate(data)
     except ValidationError as exc:
+        expected = next(
+            (kind for kind, _ in KIND_KEYS if model.__name__.lower().startswith(kind)), None
+        )
+        found = file_kind(data)
+        if expected and found and found != expected:
+            raise InputError(
+                f"{path}: this is a {found} file; expected {_article(expected)} {expected} file"
+            ) from None
         # A misspelt key also makes the right one "missing": report the unknown key first.
         errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
         first = errors[0]

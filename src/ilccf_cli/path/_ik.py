@@ -66,7 +66,13 @@ def solve_pose(
     residual = float(np.linalg.norm(F))
     if residual < 1e-10 and O @ task.tool_axis > 0.0:
         return q, residual, J
-    raise IKFailure(f"no convergence (residual {residual:.2e})", q)
+    if residual < 1e-10:
+        raise IKFailure(
+            "the only solution found from the seed points the tool against O_d (tool axis "
+            "reversed); try another [ik] seed_rad or tool_axis",
+            q,
+        )
+    raise IKFailure(f"Newton did not converge in {max_iter} steps (residual {residual:.2e})", q)
 
 
 def _pose(task: ContourTask, P: FloatArray) -> str:

@@ -6,6 +6,7 @@ tool P are in metres in the base frame; the tool axis O is the unit z-axis of th
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,8 +63,14 @@ class Robot:
         self, model: pin.Model, tool_frame: str, limits: JointLimits | None = None
     ) -> None:
         if not model.existFrame(tool_frame):
-            frames = ", ".join(f.name for f in model.frames if f.name != "universe")
-            raise InputError(f"tool frame '{tool_frame}' not in the model; frames: {frames}")
+            names = [f.name for f in model.frames if f.name != "universe"]
+            close = difflib.get_close_matches(tool_frame, names, n=3, cutoff=0.5)
+            hint = (
+                f"did you mean {' or '.join(repr(c) for c in close)}?"
+                if close
+                else f"the model's {len(names)} frames include {', '.join(names[-5:])}"
+            )
+            raise InputError(f"tool frame '{tool_frame}' not in the model; {hint}")
         self.model = model
         self.data = model.createData()
         self.tool_frame = tool_frame
