@@ -9,12 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ilccf_cli.config import LoadedExperiment, resolve
 from ilccf_cli.config._fuzzy import load_regulator
+from ilccf_cli.config._models import FilteredDesign, FuzzyRegulatorRef
 from ilccf_cli.errors import InputError
 from ilccf_cli.fuzzy import FixedRegulator, Regulator
 from ilccf_cli.simulation import Scenario, build_scenario
-from ilccf_cli.simulation._analysis import measurement_floor_mm, universe_floor
+from ilccf_cli.simulation._analysis import component_floor, measurement_floor_mm, universe_floor
 from ilccf_cli.simulation._measurement import Measurement, build_measurement
 from ilccf_cli.simulation._run import Design, RunSettings, make_design
 
@@ -64,7 +67,9 @@ def _regulator(loaded: LoadedExperiment) -> tuple[Regulator, bool]:
         return FixedRegulator(ref.rho), False
     # The regulator file and its rule tables go into loaded.texts, stored with the run.
     regulator = load_regulator(resolve(loaded.file, ref.file), texts=loaded.texts)
-    from_baseline = ref.universes == "baseline" or regulator.universes is None
+    from_baseline = ref.universes == "baseline" or (
+        ref.universes == "file" and regulator.universes is None
+    )
     return regulator, from_baseline
 
 
@@ -82,11 +87,37 @@ def _check_filter(loaded: LoadedExperiment, scenario: Scenario) -> None:
             )
 
 
+def _floor_universes(loaded: LoadedExperiment, regulator: Regulator, floor: object) -> Regulator:
+    """The regulator with universes ``floor_factor`` times the floor of each component."""
+    ref = loaded.config.regulator
+    components = np.asarray(floor, dtype=float)
+    if not np.all(components > 0.0):
+        where = loaded.line_of(loaded.file, ("regulator", "universes"))
+        raise InputError(
+            f"{where}: field 'regulator.universes': 'floor' needs a learning measurement with "
+            f"quantization or noise (a floor above zero for every component), found floors "
+            f"{components.tolist()}"
+        )
+    factor = ref.floor_factor if isinstance(ref, FuzzyRegulatorRef) else 1.0
+    return regulator.with_universes(factor * components)
+
+
 def prepare(loaded: LoadedExperiment) -> Prepared:
     """Build robots, path, design, regulator and measurement floor; InputError if any fails."""
     scenario = build_scenario(loaded)
     _check_filter(loaded, scenario)
     regulator, from_baseline = _regulator(loaded)
-    design = make_design(loaded.config.learning, scenario)
+    config = loaded.config
+    components = None
+    needs_floor = isinstance(config.learning, FilteredDesign) and config.learning.dead_zone > 0.0
+    floor_universes = isinstance(config.regulator, FuzzyRegulatorRef) and (
+        config.regulator.universes == "floor"
+    )
+    if needs_floor or floor_universes:
+        components = component_floor(config.measurement, scenario, config.seed)
+    if floor_universes:
+        regulator = _floor_universes(loaded, regulator, components)
+        from_baseline = False
+    design = make_design(config.learning, scenario, config.measurement, components)
     floor = measurement_floor_mm(loaded.config.measurement, scenario, loaded.config.seed)
     return Prepared(loaded, scenario, design, regulator, from_baseline, floor)

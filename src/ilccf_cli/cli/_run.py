@@ -85,6 +85,13 @@ def _summary(name: str, executions: list[Execution]) -> Table:
     return table
 
 
+def _universes_source(config: Any, regulator: Any) -> str:
+    """Where the universes stored with the run come from: file, floor or none (baseline: later)."""
+    if not regulator or regulator.universes is None:
+        return "none"
+    return "floor" if getattr(config.regulator, "universes", "file") == "floor" else "file"
+
+
 def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> int:
     """Run one experiment into ``output``; return its exit code (0, or 3 on divergence)."""
     loaded, scenario = prepared.loaded, prepared.scenario
@@ -109,7 +116,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         "universes": np.asarray(
             regulator.universes if regulator and regulator.universes is not None else []
         ),
-        "universes_source": "file" if regulator and regulator.universes is not None else "none",
+        "universes_source": _universes_source(config, regulator),
         "config_files": json.dumps(loaded.texts),
         "measurement_floor_mm": floor,
         "local_divergence_floor_mm": settings.floor_mm,

@@ -169,7 +169,68 @@ class UntruncatedDesign(LearningBase):
     tangential: bool = Field(default=True, description="Add the tangential component (R2).")
 
 
-Learning = Annotated[PaperDesign | RobustDesign | UntruncatedDesign, Field(discriminator="design")]
+class FilteredDesign(LearningBase):
+    """R1 + R2 fed through the adjoint of the measurement filter, Θ smoothed, start not learnt.
+
+    The learner sees ``ε̃ = F* W ε`` (the measured error run backwards through the truncated
+    impulse response of the configured low-pass ``F``), so that it learns through ``|F|²``, which
+    has no phase; Θ is smoothed along k by a zero-phase Hann window; the first samples, which no
+    command reaches, are not learnt from; an optional dead zone at the measurement floor of each
+    component. Row k is final ``max(filter_taps − 1, theta_half_width)`` samples after sample
+    k + 1 (README, "The filtered design").
+    """
+
+    design: Literal["filtered"] = Field(description="Design name.")
+    n_e: int = Field(default=30, ge=1, description="Gains kept per row, N_e.")
+    model: Literal["zoh", "sampled-data"] = Field(
+        default="sampled-data", description="Loop whose sampling zero the surrogate removes."
+    )
+    filter_taps: int = Field(
+        default=50,
+        ge=1,
+        le=1000,
+        description="Taps d of the time-reversed copy of the learning measurement's low-pass "
+        "filter (its impulse response is below 1e-5 of its peak after ~50 samples at 50 Hz, "
+        "1 kHz); the update of row k is final d - 1 samples later. Ignored (one tap, 1) when the "
+        "learning measurement has no filter.",
+    )
+    theta_half_width: int = Field(
+        default=25,
+        ge=0,
+        description="Half-width h (samples) of the zero-phase Hann window that smooths Theta "
+        "along k (gain 0.5 at about fs / (2h + 2): 19 Hz for h = 25 at 1 kHz); at most "
+        "filter_taps - 1 unless the filter is off; 0 leaves Theta alone.",
+    )
+    start_samples: int | None = Field(
+        default=None,
+        ge=0,
+        description="Samples at the start where an error within half an encoder count (through "
+        "|J|) is read as the quantization offset of a robot at rest, not as error (a dead zone "
+        "of that width; SPEC F6). Default: until the desired path has moved every moving joint "
+        "by one encoder count. No effect without quantization in the learning measurement.",
+    )
+    dead_zone: float = Field(
+        default=1.0,
+        ge=0.0,
+        description="Dead zone on each contour component of the filtered error, as a multiple "
+        "of that component's measurement floor (RMS of eps_i of the measured desired path): "
+        "errors the measurement cannot tell from its own floor are not learnt; 0: off.",
+    )
+
+    @model_validator(mode="after")
+    def _window_within_lag(self) -> FilteredDesign:
+        if self.filter_taps > 1 and self.theta_half_width > self.filter_taps - 1:
+            raise ValueError(
+                f"theta_half_width must be at most filter_taps - 1 = {self.filter_taps - 1} "
+                f"(the lag of the update), found {self.theta_half_width}"
+            )
+        return self
+
+
+Learning = Annotated[
+    PaperDesign | RobustDesign | UntruncatedDesign | FilteredDesign,
+    Field(discriminator="design"),
+]
 
 
 class FixedRegulatorRef(Strict):
@@ -184,10 +245,17 @@ class FuzzyRegulatorRef(Strict):
 
     kind: Literal["fuzzy"] = Field(description="Regulator kind.")
     file: str = Field(description="Regulator TOML, relative to this experiment file.")
-    universes: Literal["baseline", "file"] = Field(
+    universes: Literal["baseline", "file", "floor"] = Field(
         default="file",
         description="file: the universes written in the regulator file; baseline: the largest "
-        "|eps_i| of the baseline execution, as the paper chose them.",
+        "|eps_i| of the baseline execution, as the paper chose them; floor: floor_factor times "
+        "the measurement floor of each component (RMS of eps_i of the measured desired path).",
+    )
+    floor_factor: float = Field(
+        default=10.0,
+        gt=0.0,
+        description="For universes = floor: universe of each component as a multiple of its "
+        "measurement floor.",
     )
 
 

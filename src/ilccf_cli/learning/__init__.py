@@ -4,6 +4,14 @@ Pure numpy/scipy: arrays and frozen loops in, arrays out. Signals are shaped (sa
 components); the lifted index convention is written in :mod:`ilccf_cli.learning._lifted`.
 """
 
+from ilccf_cli.learning._filtered import (
+    FilteredLearner,
+    hann_window,
+    impulse_response,
+    lifted_filtered_gain,
+    lifted_reversed_filter,
+    smoothed_theta,
+)
 from ilccf_cli.learning._lifted import (
     error_transition,
     lifted_gains,
@@ -24,17 +32,23 @@ from ilccf_cli.learning._online import StateSpaceLearner, TruncatedLearner
 
 __all__ = [
     "DiscreteLoop",
+    "FilteredLearner",
     "StateSpaceLearner",
     "TruncatedLearner",
     "continuous_loop",
     "discrete_zeros",
     "error_transition",
+    "hann_window",
+    "impulse_response",
     "joint_transfer",
+    "lifted_filtered_gain",
     "lifted_gains",
+    "lifted_reversed_filter",
     "lifted_markov",
     "natural_frequency_damping",
     "right_inverse",
     "sampled_data_loop",
+    "smoothed_theta",
     "surrogate_loop",
     "zoh_loop",
 ]

@@ -5,7 +5,10 @@ At sample k + 1 of an execution the controller measures y(k + 1) and, before sam
 - ``eps_J``: evaluate the tool kinematics at y(k + 1) and the equivalent contour error eps(k + 1)
   with its Jacobian J(k + 1) (with the tangential component when the design has it);
 - ``regulator``: evaluate the regulator on eps(k + 1)[:5] and form diag Theta(k + 1);
-- ``learning``: step the online learner to get Delta r(k), store r_{j+1}(k) = r_j(k) + Delta r(k);
+- ``learning``: step the online learner to get Delta r(k), store r_{j+1}(k) = r_j(k) + Delta r(k)
+  (the filtered design finishes row k - lag at this sample: its buffering, the sum through F* and
+  the smoothing of Theta are part of this work; its last ``lag`` rows are finished after the last
+  sample, untimed, before the next execution);
 - ``servo``: the computed-torque servo of the next sample, u = Kp (r - q) - Kd qdot and
   tau = RNEA(nominal, q, qdot, u), ``servo_ticks`` times per learning sample.
 
@@ -51,8 +54,12 @@ class Learner(Protocol):
         """Start an execution."""
         ...
 
-    def step(self, eps: FloatArray, J: FloatArray, theta: FloatArray) -> FloatArray:
-        """Return Delta r(k) (m,) from eps (p,), J (p, m), diag Theta (p,)."""
+    def step(self, eps: FloatArray, J: FloatArray, theta: FloatArray) -> FloatArray | None:
+        """Return Delta r(k - lag) (m,) from eps (p,), J (p, m), diag Theta (p,) of sample k + 1.
+
+        Learners without a lag return Delta r(k); a lagged one (``FilteredLearner``, attribute
+        ``lag``) returns None until its first row is final.
+        """
         ...
 
 
@@ -146,8 +153,12 @@ def _sample_work(
         theta5, _ = regulator.evaluate_one(eps[:5].tolist())
         return np.array((*theta5, 1.0) if tangential else theta5)
 
+    lag = int(getattr(learner, "lag", 0))
+
     def learn(k: int, eps: FloatArray, J: FloatArray, theta: FloatArray) -> None:
-        r_next[k] = r[k] + learner.step(eps, J, theta)
+        dr = learner.step(eps, J, theta)
+        if dr is not None:  # row k - lag is final (lag = 0 except for the filtered design)
+            r_next[k - lag] = r[k - lag] + dr
 
     def servo(k: int) -> None:
         # The servo of the next sample reads the state measured at k + 1 and the command r(k + 1).
@@ -224,6 +235,11 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
                 total_pass(p, with_servo=False)
                 inp.learner.reset()
                 total_pass(p, with_servo=True)
+        finish = getattr(inp.learner, "finish", None)
+        if finish is not None:  # the last rows of a lagged learner, after the last sample
+            tail = finish()
+            if len(tail):
+                r_next[T - len(tail) :] = inp.r[T - len(tail) :] + tail
     finally:
         if enabled:
             gc.enable()

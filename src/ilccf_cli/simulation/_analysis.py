@@ -79,3 +79,30 @@ def universe_floor(config: MeasurementConfig, scenario: Scenario) -> FloatArray:
     P, R, J6 = robot.kinematics_batch(path.q)
     _, J = contour_errors_from_poses(path.task, path.q, P, R, J6)
     return 4.0 * delta * np.max(np.abs(J), axis=(0, 2))
+
+
+def component_floor(config: MeasurementConfig, scenario: Scenario, seed: int) -> FloatArray:
+    """Measurement floor of each contour component (5,), in its unit (m², m, 1, 1, rad).
+
+    The RMS over k = 1..T of eps_i of the desired joint path passed through the learning
+    measurement, as :func:`measurement_floor_mm` does for the position error. A component that
+    reads exactly zero there (q6 does not move by half an encoder count) gets the RMS
+    quantization error of a moving joint through its Jacobian instead,
+    Delta / sqrt(12) * RMS_k ||J_i(k)||. All zeros for an ideal measurement.
+    """
+    if not config.learning:
+        return np.zeros(5)
+    path = scenario.path
+    robot, task = scenario.true_robot, path.task
+    measurement = build_measurement(config, robot.m, scenario.ts, 1, seed)
+    measurement.reset(path.q[0], np.zeros(robot.m), path.samples)
+    y = np.array([measurement.position(k, q) for k, q in enumerate(path.q)])[1:]
+    P, R, J6 = robot.kinematics_batch(y)
+    eps, J = contour_errors_from_poses(task, y, P, R, J6)
+    floor = np.sqrt(np.mean(eps**2, axis=0))
+    if "quantization" in config.learning:
+        q = config.quantization
+        delta = encoder_step(q.bits_per_revolution, q.gear_ratio)
+        fallback = delta / np.sqrt(12.0) * np.sqrt(np.mean(np.sum(J**2, axis=2), axis=0))
+        floor = np.where(floor > 0.0, floor, fallback)
+    return floor

@@ -1,0 +1,262 @@
+"""The filtered design: what the R1 + R2 learner is fed, made robust to the measurement (issue 11).
+
+The R1 + R2 law learns from the measured error ``ε = F ε_true + quantization``, ``F`` the causal
+low-pass filter of the encoder signal. Its design model leaves ``F`` out, so a frequency ω of the
+measured error is multiplied per iteration by ``1 − (1 − ρ) F(e^{iω})``, larger than one in
+magnitude above ~45 Hz (finding F4). :class:`FilteredLearner` feeds the same learner instead with
+
+- ``ε̃(k) = Σ_s f(s0 + s) ε(k + s0 + s)``, ``s = 0 … d − 1``: the measured error run backwards in
+  time through the truncated impulse response ``f`` of ``F`` (``F*``, the adjoint of ``F``;
+  ``s0 = 0``), so the learning sees ``F* F = |F|²``, real and in [0, 1]: each frequency is learnt
+  by ``1 − (1 − ρ) |F|² P/P̂``, inside the unit circle wherever ``Re(P/P̂) > 0``. Beyond the last
+  sample ε(T) is held (the robot rests at the end of the path), before the first ε(1);
+- a dead zone (soft threshold) ``x → sign(x) max(|x| − δ, 0)`` per component of ``ε̃``, δ = 0
+  switches it off;
+- at the start, while the robot has not moved a joint by one encoder count (the first
+  ``start_samples``), a dead zone of half a count through ``|J(k)|`` on ``ε(k)`` itself: a robot
+  at rest reads its position to within half a count, and that offset is not an error that a
+  command can remove (finding F6);
+- ``Θ̃(k) = Σ_t g(t) Θ(k + t) / Σ g``, ``t = −h … h``: the regulator's Θ smoothed along k by a
+  symmetric (zero-phase) Hann window, renormalised over the samples that exist, so that a step in
+  Θ(k) does not become a doublet in r (finding F7);
+
+and returns ``Δr = L_Ne(Θ̃) ε̃`` from the truncated R1 + R2 learner. Row ``k`` needs
+``ε(k + 1 … k + s0 + d)`` and ``Θ(k + 1 − h … k + 1 + h)``: it is final at sample
+``k + 1 + lag``, ``lag = max(s0 + d − 1, h)``, long before the next execution starts.
+
+Stacked over an execution, without the dead zones, ``Δr = L_Ne(Θ̃) F*_d ε`` with ``F*_d`` the
+banded upper-triangular Toeplitz matrix of ``f`` (:func:`lifted_filtered_gain`, the reference
+the tests hold the online learner to).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ilccf_cli.errors import InputError
+from ilccf_cli.learning._lifted import lifted_gains
+from ilccf_cli.learning._loops import DiscreteLoop
+from ilccf_cli.learning._online import TruncatedLearner
+
+FloatArray = NDArray[np.float64]
+
+
+def _soft(x: FloatArray, width: FloatArray) -> FloatArray:
+    """Dead zone (soft threshold): ``sign(x) max(|x| − width, 0)``, continuous in x."""
+    return np.sign(x) * np.maximum(np.abs(x) - width, 0.0)
+
+
+def impulse_response(b: ArrayLike, a: ArrayLike, taps: int) -> FloatArray:
+    """Return the first ``taps`` samples ``f(0 … taps−1)`` of the impulse response of b(z⁻¹)/a(z⁻¹).
+
+    Parameters
+    ----------
+    b, a : array_like
+        Numerator and denominator coefficients in powers of z⁻¹, ``a[0] != 0``.
+    taps : int
+        Number of samples, >= 1.
+    """
+    b_a = np.asarray(b, dtype=float)
+    a_a = np.asarray(a, dtype=float)
+    if taps < 1 or a_a.ndim != 1 or a_a.size == 0 or a_a[0] == 0.0:
+        raise InputError(f"impulse_response: need taps >= 1 and a[0] != 0, found {taps}, {a_a}")
+    f = np.zeros(taps)
+    for k in range(taps):
+        acc = b_a[k] if k < b_a.size else 0.0
+        for i in range(1, min(k, a_a.size - 1) + 1):
+            acc -= a_a[i] * f[k - i]
+        f[k] = acc / a_a[0]
+    return f
+
+
+def hann_window(half_width: int) -> FloatArray:
+    """Symmetric smoothing window ``g(−h … h)`` (2h + 1,), Hann, sum 1; ``[1.]`` for h = 0.
+
+    Its magnitude response is 0.5 at about ``fs / (2 h + 2)`` (Hann of length N = 2h + 1: first
+    zero at ``2 fs / (N + 1)``).
+    """
+    if half_width < 0:
+        raise InputError(f"half_width must be >= 0 samples, found {half_width}")
+    n = 2 * half_width + 1
+    g = np.sin(np.pi * np.arange(1, n + 1) / (n + 1)) ** 2
+    return g / g.sum()
+
+
+class FilteredLearner:
+    """Online filtered learner: ``Δr = L_Ne(Θ̃) ε̃`` with the lag ``max(d − 1, h)`` (module doc).
+
+    Parameters
+    ----------
+    learner : TruncatedLearner
+        The R1 + R2 learner that receives ``ε̃(k+1)``, ``J(k+1)``, ``Θ̃(k+1)``.
+    fir : array_like, shape (d,)
+        Taps ``f(0 … d−1)`` of the time-reversed filter; ``[1.]`` feeds ε unfiltered.
+    theta_window : array_like, shape (2h + 1,)
+        Symmetric window ``g`` that smooths Θ along k; ``[1.]`` leaves Θ alone.
+    start_samples : int
+        ``ε(1 … start_samples)`` are not learnt from (set to zero before ``F*``).
+    dead_zone : array_like, shape (p,)
+        Half-width δ of the dead zone on each component of ``ε̃`` (error units), >= 0.
+
+    Notes
+    -----
+    :meth:`step` takes the data of sample ``k + 1`` and returns the finished row
+    ``Δr(k − lag)`` (m,) once ``k >= lag``, else None; :meth:`finish` returns the last ``lag``
+    rows (T − lag … T − 1) at the end of the execution, shape (lag, m) or fewer.
+    """
+
+    def __init__(
+        self,
+        learner: TruncatedLearner,
+        fir: ArrayLike,
+        theta_window: ArrayLike,
+        start_samples: int,
+        dead_zone: ArrayLike,
+        fir_offset: int = 0,
+        start_resolution: float = 0.0,
+    ) -> None:
+        self._inner = learner
+        self._s0 = int(fir_offset)
+        if self._s0 > 0:
+            raise InputError(f"fir_offset must be <= 0, found {fir_offset}")
+        self._f = np.array(fir, dtype=float)
+        self._g = np.array(theta_window, dtype=float)
+        p = learner.n_components
+        self._dz = np.broadcast_to(np.asarray(dead_zone, dtype=float), (p,)).copy()
+        if self._f.ndim != 1 or self._f.size < 1:
+            raise InputError(f"fir must have shape (d,), d >= 1, found {self._f.shape}")
+        if self._g.ndim != 1 or self._g.size % 2 != 1:
+            raise InputError(f"theta_window must have odd length 2h + 1, found {self._g.shape}")
+        if np.any(self._dz < 0.0) or not np.all(np.isfinite(self._dz)):
+            raise InputError(f"dead_zone must be finite and >= 0, found {self._dz}")
+        if start_samples < 0:
+            raise InputError(f"start_samples must be >= 0, found {start_samples}")
+        self._start = int(start_samples)
+        self._res = float(start_resolution)
+        if not self._res >= 0.0:
+            raise InputError(f"start_resolution must be >= 0 rad, found {start_resolution}")
+        self._dz_on = bool(np.any(self._dz > 0.0))
+        self._h = (self._g.size - 1) // 2
+        self._lag = max(self._s0 + self._f.size - 1, self._h)
+        m = learner.loop.n_joints
+        self._E = np.zeros((0, p))  # ε(1 …), row n − 1 = ε(n); zero for n <= start_samples
+        self._Th = np.zeros((0, p))  # Θ(1 …)
+        self._Js = np.zeros((0, p, m))  # J(1 …)
+        self._n = 0  # samples received
+        self._rows = 0  # rows finished
+
+    @property
+    def lag(self) -> int:
+        """Samples between the data of sample k + 1 and the finished row Δr(k)."""
+        return self._lag
+
+    @property
+    def n_components(self) -> int:
+        """Number of error components ``p``."""
+        return self._inner.n_components
+
+    def reset(self) -> None:
+        """Start an execution."""
+        self._inner.reset()
+        self._n = 0
+        self._rows = 0
+
+    def _row(self) -> FloatArray:
+        """Finish row ``i = self._rows`` from the samples received so far."""
+        i, n = self._rows, self._n  # row i: ε̃(i + 1) from ε(i + 1 + s0 …), stored from i + s0
+        a, b = i + self._s0, i + self._s0 + self._f.size  # taps reach E[a:b]
+        lo, hi = max(a, 0), min(b, n)
+        e = self._f[lo - a : hi - a] @ self._E[lo:hi]
+        if lo > a:  # before the first sample: the robot rests there, ε(1) held
+            e = e + self._f[: lo - a].sum() * self._E[0]
+        if hi < b:  # beyond the last sample: the robot rests there, ε(T) held
+            e = e + self._f[hi - a :].sum() * self._E[n - 1]
+        if self._dz_on:
+            e = _soft(e, self._dz)
+        lo, hi = max(i - self._h, 0), min(i + self._h + 1, n)
+        g = self._g[lo - i + self._h : hi - i + self._h]
+        theta = g @ self._Th[lo:hi] / g.sum()
+        self._rows += 1
+        return self._inner.step(e, self._Js[i], theta)
+
+    def step(self, eps: ArrayLike, J: ArrayLike, theta: ArrayLike) -> FloatArray | None:
+        """Take ε(k+1) (p,), J(k+1) (p, m), diag Θ(k+1) (p,); return Δr(k − lag) (m,) or None."""
+        n = self._n
+        if n == self._E.shape[0]:  # grow the buffers (amortised; an execution fills them once)
+            cap = max(2 * n, 256)
+            self._E = np.resize(self._E, (cap, self._E.shape[1]))
+            self._Th = np.resize(self._Th, (cap, self._Th.shape[1]))
+            self._Js = np.resize(self._Js, (cap, *self._Js.shape[1:]))
+        if n < self._start and self._res > 0.0:  # at rest: a sub-count offset, not an error
+            Jk = np.asarray(J, dtype=float)
+            self._E[n] = _soft(np.asarray(eps, dtype=float), self._res * np.abs(Jk).sum(axis=1))
+        else:
+            self._E[n] = eps
+        self._Js[n] = J
+        self._Th[n] = theta
+        self._n = n + 1
+        if n >= self._lag + self._rows:
+            return self._row()
+        return None
+
+    def finish(self) -> FloatArray:
+        """Return the rows not yet finished (no measurement beyond the last sample), (n, m)."""
+        rows = [self._row() for _ in range(self._n - self._rows)]
+        return np.array(rows).reshape(len(rows), self._inner.loop.n_joints)
+
+    def execution(self, eps: FloatArray, J: FloatArray, theta: FloatArray) -> FloatArray:
+        """Run one execution: Δr(0 … T−1) (T, m) from ε (T, p), J (T, p, m), Θ (T, p), k = 1 … T."""
+        self.reset()
+        rows = []
+        for k in range(len(eps)):
+            row = self.step(eps[k], J[k], theta[k])
+            if row is not None:
+                rows.append(row)
+        tail = self.finish()
+        return np.vstack([np.array(rows).reshape(len(rows), tail.shape[1]), tail])
+
+
+def smoothed_theta(thetas: ArrayLike, window: ArrayLike) -> FloatArray:
+    """Θ̃ (T, p): ``thetas`` (T, p) smoothed along k by ``window`` (2h + 1,), renormalised."""
+    th = np.asarray(thetas, dtype=float)
+    g = np.asarray(window, dtype=float)
+    h = (g.size - 1) // 2
+    T = th.shape[0]
+    out = np.empty_like(th)
+    for k in range(T):
+        lo, hi = max(k - h, 0), min(k + h + 1, T)
+        w = g[lo - k + h : hi - k + h]
+        out[k] = w @ th[lo:hi] / w.sum()
+    return out
+
+
+def lifted_reversed_filter(fir: ArrayLike, T: int, p: int, fir_offset: int = 0) -> FloatArray:
+    """``F*_d`` (T p, T p): row block k, column block i: ``f(i − k − s0) I``, s0 = fir_offset.
+
+    Taps that reach beyond the last sample are added to the last column (ε(T) held, the robot
+    rests at the end of the path), taps before the first to the first.
+    """
+    f = np.asarray(fir, dtype=float)
+    M = np.zeros((T * p, T * p))
+    for k in range(T):
+        for s in range(f.size):
+            i = min(max(k + s + fir_offset, 0), T - 1)
+            M[k * p : (k + 1) * p, i * p : (i + 1) * p] += f[s] * np.eye(p)
+    return M
+
+
+def lifted_filtered_gain(
+    loop: DiscreteLoop,
+    Js: ArrayLike,
+    thetas: ArrayLike,
+    n_e: int,
+    fir: ArrayLike,
+    theta_window: ArrayLike,
+    fir_offset: int = 0,
+) -> FloatArray:
+    """Lifted gain (T m, T p) of :class:`FilteredLearner` without dead zones: ``L_Ne(Θ̃) F*_d``."""
+    J_a = np.asarray(Js, dtype=float)
+    T, p, _ = J_a.shape
+    L = lifted_gains(loop, J_a, smoothed_theta(thetas, theta_window), n_e)
+    return L @ lifted_reversed_filter(fir, T, p, fir_offset)
