@@ -212,9 +212,18 @@ class FilteredDesign(LearningBase):
     dead_zone: float = Field(
         default=1.0,
         ge=0.0,
-        description="Dead zone on each contour component of the filtered error, as a multiple "
-        "of that component's measurement floor (RMS of eps_i of the measured desired path): "
-        "errors the measurement cannot tell from its own floor are not learnt; 0: off.",
+        description="Dead zone on the local RMS amplitude of each contour component of the "
+        "filtered error, as a multiple of that component's measurement floor (RMS of eps_i of "
+        "the measured desired path): errors the measurement cannot tell from its own floor are "
+        "not learnt; 0: off.",
+    )
+
+    dead_zone_half_width: int = Field(
+        default=25,
+        ge=0,
+        le=500,
+        description="Half-width hz (samples) of the zero-phase Hann window over which the local "
+        "RMS amplitude of each component is taken for the dead zone; adds hz samples to the lag.",
     )
 
     @model_validator(mode="after")

@@ -10,8 +10,11 @@ magnitude above ~45 Hz (finding F4). :class:`FilteredLearner` feeds the same lea
   ``s0 = 0``), so the learning sees ``F* F = |F|²``, real and in [0, 1]: each frequency is learnt
   by ``1 − (1 − ρ) |F|² P/P̂``, inside the unit circle wherever ``Re(P/P̂) > 0``. Beyond the last
   sample ε(T) is held (the robot rests at the end of the path), before the first ε(1);
-- a dead zone (soft threshold) ``x → sign(x) max(|x| − δ, 0)`` per component of ``ε̃``, δ = 0
-  switches it off;
+- a dead zone per component on the local RMS amplitude ``A(k)`` of ``ε̃`` (a zero-phase window
+  of half-width ``hz``): ``ε̃(k) → max(0, 1 − δ/A(k)) ε̃(k)``. A stretch of error whose RMS is
+  within δ is not learnt, a larger one is learnt in full but for δ; unlike a dead zone on the
+  value itself it does not cut a step into a component that crosses zero at speed (which the
+  inverse of the loop would turn into a command doublet). δ = 0 switches it off;
 - at the start, while the robot has not moved a joint by one encoder count (the first
   ``start_samples``), a dead zone of half a count through ``|J(k)|`` on ``ε(k)`` itself: a robot
   at rest reads its position to within half a count, and that offset is not an error that a
@@ -21,8 +24,9 @@ magnitude above ~45 Hz (finding F4). :class:`FilteredLearner` feeds the same lea
   Θ(k) does not become a doublet in r (finding F7);
 
 and returns ``Δr = L_Ne(Θ̃) ε̃`` from the truncated R1 + R2 learner. Row ``k`` needs
-``ε(k + 1 … k + s0 + d)`` and ``Θ(k + 1 − h … k + 1 + h)``: it is final at sample
-``k + 1 + lag``, ``lag = max(s0 + d − 1, h)``, long before the next execution starts.
+``ε(k + 1 … k + s0 + d + hz)`` and ``Θ(k + 1 − h … k + 1 + h)``: it is final at sample
+``k + 1 + lag``, ``lag = max(s0 + d − 1 + hz, h)`` (hz = 0 without dead zone), long before the
+next execution starts.
 
 Stacked over an execution, without the dead zones, ``Δr = L_Ne(Θ̃) F*_d ε`` with ``F*_d`` the
 banded upper-triangular Toeplitz matrix of ``f`` (:func:`lifted_filtered_gain`, the reference
@@ -95,9 +99,16 @@ class FilteredLearner:
     theta_window : array_like, shape (2h + 1,)
         Symmetric window ``g`` that smooths Θ along k; ``[1.]`` leaves Θ alone.
     start_samples : int
-        ``ε(1 … start_samples)`` are not learnt from (set to zero before ``F*``).
+        Samples ``ε(1 … start_samples)`` that get the start dead zone (robot at rest).
     dead_zone : array_like, shape (p,)
-        Half-width δ of the dead zone on each component of ``ε̃`` (error units), >= 0.
+        Level δ of the dead zone of each component (error units), >= 0: ``ε̃(k)`` is scaled by
+        ``max(0, 1 − δ / A(k))``, ``A(k)`` its local RMS over ``amplitude_window``.
+    fir_offset : int, optional
+        ``s0 <= 0``: the first tap multiplies ``ε(k + s0)`` (0 for ``F*``).
+    start_resolution : float, optional
+        Half an encoder count (rad); the start dead zone on ``ε(k)`` is this times ``Σ_j |J_ij|``.
+    amplitude_window : array_like, shape (2hz + 1,), optional
+        Weights of the local RMS of ``ε̃``; adds ``hz`` samples to the lag when δ > 0.
 
     Notes
     -----
@@ -115,6 +126,7 @@ class FilteredLearner:
         dead_zone: ArrayLike,
         fir_offset: int = 0,
         start_resolution: float = 0.0,
+        amplitude_window: ArrayLike = (1.0,),
     ) -> None:
         self._inner = learner
         self._s0 = int(fir_offset)
@@ -137,10 +149,19 @@ class FilteredLearner:
         if not self._res >= 0.0:
             raise InputError(f"start_resolution must be >= 0 rad, found {start_resolution}")
         self._dz_on = bool(np.any(self._dz > 0.0))
+        self._gz = np.array(amplitude_window, dtype=float)
+        if self._gz.ndim != 1 or self._gz.size % 2 != 1 or np.any(self._gz < 0.0):
+            raise InputError(
+                f"amplitude_window must have odd length 2hz + 1 and no negative weight, found "
+                f"{self._gz}"
+            )
         self._h = (self._g.size - 1) // 2
-        self._lag = max(self._s0 + self._f.size - 1, self._h)
+        self._hz = (self._gz.size - 1) // 2 if self._dz_on else 0
+        self._lag = max(self._s0 + self._f.size - 1 + self._hz, self._h)
         m = learner.loop.n_joints
-        self._E = np.zeros((0, p))  # ε(1 …), row n − 1 = ε(n); zero for n <= start_samples
+        self._E = np.zeros((0, p))  # ε(1 …), row n − 1 = ε(n)
+        self._Et = np.zeros((0, p))  # ε̃(1 …) as far as computed
+        self._nt = 0  # ε̃ values computed
         self._Th = np.zeros((0, p))  # Θ(1 …)
         self._Js = np.zeros((0, p, m))  # J(1 …)
         self._n = 0  # samples received
@@ -160,11 +181,12 @@ class FilteredLearner:
         """Start an execution."""
         self._inner.reset()
         self._n = 0
+        self._nt = 0
         self._rows = 0
 
-    def _row(self) -> FloatArray:
-        """Finish row ``i = self._rows`` from the samples received so far."""
-        i, n = self._rows, self._n  # row i: ε̃(i + 1) from ε(i + 1 + s0 …), stored from i + s0
+    def _reversed(self, i: int) -> FloatArray:
+        """ε̃(i + 1) (p,) through F* from the samples received (ε(1), ε(T) held at the ends)."""
+        n = self._n
         a, b = i + self._s0, i + self._s0 + self._f.size  # taps reach E[a:b]
         lo, hi = max(a, 0), min(b, n)
         e = self._f[lo - a : hi - a] @ self._E[lo:hi]
@@ -172,8 +194,22 @@ class FilteredLearner:
             e = e + self._f[: lo - a].sum() * self._E[0]
         if hi < b:  # beyond the last sample: the robot rests there, ε(T) held
             e = e + self._f[hi - a :].sum() * self._E[n - 1]
-        if self._dz_on:
-            e = _soft(e, self._dz)
+        return e
+
+    def _row(self) -> FloatArray:
+        """Finish row ``i = self._rows`` from the samples received so far."""
+        i, n = self._rows, self._n
+        last = min(i + self._hz, n - 1)  # ε̃ needed up to here
+        while self._nt <= last:
+            self._Et[self._nt] = self._reversed(self._nt)
+            self._nt += 1
+        e = self._Et[i]
+        if self._dz_on:  # dead zone on the local RMS amplitude of each component
+            lo, hi = max(i - self._hz, 0), last + 1
+            gz = self._gz[lo - i + self._hz : hi - i + self._hz]
+            amplitude = np.sqrt(gz @ self._Et[lo:hi] ** 2 / gz.sum())
+            safe = np.where(amplitude > 0.0, amplitude, 1.0)
+            e = e * np.where(amplitude > self._dz, 1.0 - self._dz / safe, 0.0)
         lo, hi = max(i - self._h, 0), min(i + self._h + 1, n)
         g = self._g[lo - i + self._h : hi - i + self._h]
         theta = g @ self._Th[lo:hi] / g.sum()
@@ -186,6 +222,7 @@ class FilteredLearner:
         if n == self._E.shape[0]:  # grow the buffers (amortised; an execution fills them once)
             cap = max(2 * n, 256)
             self._E = np.resize(self._E, (cap, self._E.shape[1]))
+            self._Et = np.resize(self._Et, (cap, self._Et.shape[1]))
             self._Th = np.resize(self._Th, (cap, self._Th.shape[1]))
             self._Js = np.resize(self._Js, (cap, *self._Js.shape[1:]))
         if n < self._start and self._res > 0.0:  # at rest: a sub-count offset, not an error

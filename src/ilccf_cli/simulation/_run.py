@@ -136,6 +136,7 @@ def _filtered_design(
         start,
         dead_zone,
         start_resolution=resolution,
+        amplitude_window=hann_window(learning.dead_zone_half_width),
     )
     return Design("filtered", loop, True, learner)
 
