@@ -241,3 +241,44 @@ def test_the_theta_window_must_fit_in_the_lag() -> None:
         ExperimentConfig.model_validate(base | {"learning": learning | {"q": 1}})
     ok = ExperimentConfig.model_validate(base | {"learning": learning | {"theta_half_width": 19}})
     assert ok.learning.design == "filtered" and ok.learning.dead_zone == 1.0
+
+
+def test_check_timing_does_the_filtered_work_and_learns_the_runs_command() -> None:
+    # The lagged learner inside the timed per-sample loop gives the simulation's r_{j+1}.
+    from ilccf_cli.cli._prepare import prepare
+    from ilccf_cli.config import load_experiment
+    from ilccf_cli.report import TimingInputs, time_online_work
+    from ilccf_cli.simulation._run import Execution, run
+
+    from .conftest import CONFIGS
+
+    prepared = prepare(load_experiment(CONFIGS / "experiments/case1_fixed_rho025_30.toml"))
+    scenario, design = prepared.scenario, prepared.design
+    assert design.name == "filtered" and design.learner.lag == 74  # d - 1 + hz = 49 + 25
+    done: list[Execution] = []
+    run(
+        scenario,
+        prepared.settings(1, True),
+        design,
+        prepared.regulator,
+        done.append,
+        prepared.measurement(),
+    )
+    e, path = done[0], scenario.path
+    inputs = TimingInputs(
+        scenario.true_robot,
+        scenario.nominal_robot,
+        path.task,
+        design.learner,
+        prepared.regulator,
+        e.response.y,
+        e.response.qdot,
+        e.r,
+        scenario.kp,
+        scenario.kd,
+        path.P,
+        path.tangent,
+    )
+    result = time_online_work(inputs, passes=1, warmup=0)
+    assert e.r_next is not None
+    np.testing.assert_allclose(result.r_next, e.r_next, rtol=0.0, atol=1e-12)
