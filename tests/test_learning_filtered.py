@@ -282,3 +282,50 @@ def test_check_timing_does_the_filtered_work_and_learns_the_runs_command() -> No
     result = time_online_work(inputs, passes=1, warmup=0)
     assert e.r_next is not None
     np.testing.assert_allclose(result.r_next, e.r_next, rtol=0.0, atol=1e-12)
+
+
+def test_validate_states_the_lag_of_the_filtered_design() -> None:
+    from typer.testing import CliRunner
+
+    from ilccf_cli.cli import app
+
+    from .conftest import CONFIGS
+
+    result = CliRunner().invoke(
+        app, ["validate", str(CONFIGS / "experiments/case4_ilccfi_30.toml")]
+    )
+    assert result.exit_code == 0, result.output
+    assert "update lag: 74 samples (74 ms)" in result.output
+
+
+def test_floor_universes_without_a_measurement_floor_are_refused_with_the_line(
+    tmp_path,
+) -> None:
+    from typer.testing import CliRunner
+
+    from ilccf_cli.cli import app
+
+    from .conftest import CONFIGS
+
+    text = (CONFIGS / "experiments/case4_ilccfi_30.toml").read_text()
+    text = text.split("\n[measurement]")[0].replace('"../', f'"{CONFIGS}/')
+    (tmp_path / "ideal.toml").write_text(text)
+    result = CliRunner().invoke(app, ["validate", str(tmp_path / "ideal.toml")])
+    assert result.exit_code == 2
+    assert "field 'regulator.universes': 'floor' needs a learning measurement" in result.output
+    assert "ideal.toml:" in result.output
+
+
+def test_floor_universes_are_the_factor_times_the_component_floor() -> None:
+    from ilccf_cli.cli._prepare import prepare
+    from ilccf_cli.config import load_experiment
+    from ilccf_cli.simulation._analysis import component_floor
+
+    from .conftest import CONFIGS
+
+    prepared = prepare(load_experiment(CONFIGS / "experiments/case4_ilccfi_30.toml"))
+    config = prepared.loaded.config
+    floor = component_floor(config.measurement, prepared.scenario, config.seed)
+    assert np.all(floor > 0.0)
+    np.testing.assert_allclose(prepared.regulator.universes, 10.0 * floor)
+    assert not prepared.universes_from_baseline

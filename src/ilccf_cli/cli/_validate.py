@@ -97,6 +97,9 @@ def validate(experiment: ExperimentArg) -> None:
         f"start {learning.start}; regulator [bold]{prepared.regulator.kind}[/]"
         + (" (universes from the baseline)" if prepared.universes_from_baseline else "")
     )
+    lag = getattr(prepared.design.learner, "lag", 0)
+    if lag:  # the filtered design: row k of the update is final lag samples after sample k + 1
+        console.print(f"update lag: {lag} samples ({lag * scenario.ts * 1e3:g} ms)")
     console.print("[green]valid[/]")
 
 
