@@ -169,3 +169,40 @@ def test_ideal_case1_rms_ratio_of_iterations_1_to_3_is_within_0_25_plus_minus_0_
 ) -> None:
     ratio = ideal_case1[j] / ideal_case1[j - 1]
     assert abs(ratio - 0.25) <= 0.07
+
+
+def test_the_same_command_repeated_under_noise_alone_exceeds_2_percent_local_divergence(
+    standard_runs: dict[str, Path],
+) -> None:
+    # Why the target cannot be met with noise (Cases 5, 6): execute Case 5's command of iteration
+    # 30 again and again, no learning at all, only the measurement noise drawn afresh; the count
+    # (each sample against its lowest value so far) passes 2 % of T within ten executions.
+    from ilccf_cli.cli._prepare import prepare
+    from ilccf_cli.config import load_experiment
+    from ilccf_cli.simulation._analysis import local_divergence
+    from ilccf_cli.simulation._plant import Plant
+    from ilccf_cli.simulation._run import _measured_errors
+
+    prepared = prepare(load_experiment(CONFIGS / "experiments/case5_fixed_rho030_noisy_30.toml"))
+    scenario, measurement = prepared.scenario, prepared.measurement()
+    settings = prepared.settings(1, False)
+    with h5py.File(standard_runs["case5_fixed_rho030_noisy_30"], "r") as h5:
+        r = h5["executions"]["30"]["r"][()]
+    plant = Plant(
+        scenario.true_robot,
+        scenario.nominal_robot,
+        scenario.kp,
+        scenario.kd,
+        scenario.ts,
+        scenario.servo_ticks,
+        1,
+    )
+    best, counts, T = None, [], scenario.path.samples
+    for _ in range(10):
+        q0, v0 = scenario.path.q[0].copy(), np.zeros(scenario.true_robot.m)
+        measurement.reset(q0, v0, T)
+        response = plant.run(r, q0, v0, measurement, None)
+        e = _measured_errors(scenario, response.y, True)[2]
+        counts.append(int(local_divergence(e, best, 2.0, settings.floor_mm).sum()))
+        best = e if best is None else np.minimum(best, e)
+    assert counts[0] == 0 and max(counts[1:]) > 0.02 * T
