@@ -329,3 +329,31 @@ def test_floor_universes_are_the_factor_times_the_component_floor() -> None:
     assert np.all(floor > 0.0)
     np.testing.assert_allclose(prepared.regulator.universes, 10.0 * floor)
     assert not prepared.universes_from_baseline
+
+
+def test_with_the_filter_in_the_loop_the_error_transition_is_i_minus_gamma_f_f_star() -> None:
+    # Lifted, nominal model, constant Jacobians: the measured error is F Γ P r, and the filtered
+    # learner gives eps_{j+1} = (I + F Γ P L_Ne(Θ) F*) eps_j = (I − (1 − ρ) F F*) eps_j, whose
+    # 2-norm is one with the exact adjoint Fᵀ: monotonic convergence (Bristow et al. 2006).
+    T, p, rho = 60, 6, 0.25
+    loop = surrogate()
+    rng = np.random.default_rng(4)
+    J = np.linalg.qr(rng.standard_normal((6, 6)))[0] @ np.diag(rng.uniform(0.5, 2.0, 6))
+    Js = np.repeat(J[None], T, axis=0)
+    thetas = np.full((T, p), rho)
+    from ilccf_cli.learning import lifted_markov, lifted_reversed_filter
+
+    f = impulse_response(B50, A50, T)
+    F = np.kron(scipy.linalg.toeplitz(f, np.r_[f[0], np.zeros(T - 1)]), np.eye(p))
+    Gamma = scipy.linalg.block_diag(*Js)
+    L = lifted_filtered_gain(loop, Js, thetas, 30, F50, hann_window(0))
+    Q = np.eye(T * p) + F @ Gamma @ lifted_markov(loop, T) @ L
+    F_star = lifted_reversed_filter(F50, T, p)
+    np.testing.assert_allclose(Q, np.eye(T * p) - (1 - rho) * F @ F_star, atol=1e-9)
+    # F F* is symmetric (so the map a contraction) but for the edges: ε(T) held beyond the end
+    # and F starting from rest make it 1.04 in one step; over 30 iterations nothing grows.
+    assert np.linalg.norm(Q, 2) < 1.05
+    assert np.linalg.norm(np.linalg.matrix_power(Q, 30), 2) < 1.1
+    F_star_exact = np.kron(np.triu(scipy.linalg.toeplitz(f).T), np.eye(p))  # Fᵀ, no edges
+    Q_exact = np.eye(T * p) - (1 - rho) * F @ F_star_exact
+    assert np.linalg.norm(Q_exact, 2) <= 1.0 + 1e-12  # the exact adjoint: a contraction
