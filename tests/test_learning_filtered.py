@@ -27,8 +27,8 @@ from ilccf_cli.learning import (
     smoothed_theta,
     surrogate_loop,
 )
+from ilccf_cli.simulation._filtered import samples_within_one_count
 from ilccf_cli.simulation._measurement import butterworth
-from ilccf_cli.simulation._run import samples_within_one_count
 
 from .loops import KD, KP, LOOPS, TS
 from .test_learning_online import schedule

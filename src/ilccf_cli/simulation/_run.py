@@ -32,8 +32,6 @@ from ilccf_cli.learning import (
     FilteredLearner,
     StateSpaceLearner,
     TruncatedLearner,
-    hann_window,
-    impulse_response,
     sampled_data_loop,
     surrogate_loop,
     zoh_loop,
@@ -44,12 +42,8 @@ from ilccf_cli.path import (
     position_contour_error,
 )
 from ilccf_cli.simulation._analysis import local_divergence
-from ilccf_cli.simulation._measurement import (
-    IdealMeasurement,
-    Measurement,
-    butterworth,
-    encoder_step,
-)
+from ilccf_cli.simulation._filtered import filtered_design
+from ilccf_cli.simulation._measurement import IdealMeasurement, Measurement
 from ilccf_cli.simulation._plant import Plant, PlantResponse
 from ilccf_cli.simulation._scenario import Scenario
 
@@ -97,59 +91,15 @@ def make_design(
         loop = surrogate_loop(base(learning.model))
         return Design("robust", loop, True, TruncatedLearner(loop, learning.n_e, 6))
     if isinstance(learning, FilteredDesign):
-        return _filtered_design(learning, scenario, measurement, component_floor, base)
+        loop, learner = filtered_design(
+            learning, scenario, measurement, component_floor, base(learning.model)
+        )
+        return Design("filtered", loop, True, learner)
     loop = base(learning.model)
     if learning.surrogate:
         loop = surrogate_loop(loop)
     p = 6 if learning.tangential else 5
     return Design("untruncated", loop, learning.tangential, StateSpaceLearner(loop, p))
-
-
-def _filtered_design(
-    learning: FilteredDesign,
-    scenario: Scenario,
-    measurement: MeasurementConfig | None,
-    component_floor: FloatArray | None,
-    base: Callable[[str], DiscreteLoop],
-) -> Design:
-    """The filtered design (issue 11): R1 + R2 fed with F* W eps, Theta smoothed, dead zone."""
-    loop = surrogate_loop(base(learning.model))
-    fir = np.ones(1)
-    if measurement is not None and "filter" in measurement.learning:
-        b, a = butterworth(
-            measurement.filter.cutoff_hz, measurement.filter.order, 1.0 / scenario.ts
-        )
-        fir = impulse_response(b, a, learning.filter_taps)
-    resolution, start = 0.0, 0
-    if measurement is not None and "quantization" in measurement.learning:
-        q = measurement.quantization
-        step = encoder_step(q.bits_per_revolution, q.gear_ratio)
-        resolution = 0.5 * step  # a joint at rest reads within half a count of its position
-        given = learning.start_samples
-        start = samples_within_one_count(scenario.path.q, step) if given is None else given
-    floor = np.zeros(5) if component_floor is None else np.asarray(component_floor, dtype=float)
-    dead_zone = np.append(learning.dead_zone * floor, 0.0)  # none on eps_t (Theta_t = 1)
-    learner = FilteredLearner(
-        TruncatedLearner(loop, learning.n_e, 6),
-        fir,
-        hann_window(learning.theta_half_width),
-        start,
-        dead_zone,
-        start_resolution=resolution,
-        amplitude_window=hann_window(learning.dead_zone_half_width),
-    )
-    return Design("filtered", loop, True, learner)
-
-
-def samples_within_one_count(q: FloatArray, step: float) -> int:
-    """Samples before the desired path q (T + 1, m) has moved each moving joint by one count.
-
-    ``step`` is the encoder count (rad). Until then a joint's reading is a constant offset from the
-    truth (the robot starts at rest on the path start).
-    """
-    moved = np.abs(q - q[0]) >= step
-    firsts = [int(np.argmax(col)) for col in moved.T if col.any()]
-    return max(firsts) if firsts else 0
 
 
 @dataclass

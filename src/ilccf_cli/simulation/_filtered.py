@@ -1,0 +1,78 @@
+"""Resolve the filtered design (issue 11) of an experiment into its online learner.
+
+The numerics live in :mod:`ilccf_cli.learning._filtered`; this module reads what they need from the
+experiment: the measurement filter (for ``F*``), the encoder step (for the start dead zone and
+the number of samples before every moving joint has moved one count), the component floor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ilccf_cli.config._models import FilteredDesign, MeasurementConfig
+from ilccf_cli.learning import (
+    DiscreteLoop,
+    FilteredLearner,
+    TruncatedLearner,
+    hann_window,
+    impulse_response,
+    surrogate_loop,
+)
+from ilccf_cli.simulation._measurement import butterworth, encoder_step
+from ilccf_cli.simulation._scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+
+def filtered_design(
+    learning: FilteredDesign,
+    scenario: Scenario,
+    measurement: MeasurementConfig | None,
+    component_floor: FloatArray | None,
+    base: DiscreteLoop,
+) -> tuple[DiscreteLoop, FilteredLearner]:
+    """The loop and the learner of the filtered design (issue 11), on the base loop ``base``.
+
+    R1 + R2 (surrogate of ``base``, six components) fed with ``F* ε``, ``F`` the low-pass of
+    the learning measurement (one tap without a filter), Θ smoothed along k, the dead zone at
+    ``learning.dead_zone`` times ``component_floor`` (5,) (none without a floor), and the start
+    dead zone of half an encoder count when the learning measurement is quantized.
+    """
+    loop = surrogate_loop(base)
+    fir = np.ones(1)
+    if measurement is not None and "filter" in measurement.learning:
+        b, a = butterworth(
+            measurement.filter.cutoff_hz, measurement.filter.order, 1.0 / scenario.ts
+        )
+        fir = impulse_response(b, a, learning.filter_taps)
+    resolution, start = 0.0, 0
+    if measurement is not None and "quantization" in measurement.learning:
+        q = measurement.quantization
+        step = encoder_step(q.bits_per_revolution, q.gear_ratio)
+        resolution = 0.5 * step  # a joint at rest reads within half a count of its position
+        given = learning.start_samples
+        start = samples_within_one_count(scenario.path.q, step) if given is None else given
+    floor = np.zeros(5) if component_floor is None else np.asarray(component_floor, dtype=float)
+    dead_zone = np.append(learning.dead_zone * floor, 0.0)  # none on eps_t (Theta_t = 1)
+    learner = FilteredLearner(
+        TruncatedLearner(loop, learning.n_e, 6),
+        fir,
+        hann_window(learning.theta_half_width),
+        start,
+        dead_zone,
+        start_resolution=resolution,
+        amplitude_window=hann_window(learning.dead_zone_half_width),
+    )
+    return loop, learner
+
+
+def samples_within_one_count(q: FloatArray, step: float) -> int:
+    """Samples before the desired path q (T + 1, m) has moved each moving joint by one count.
+
+    ``step`` is the encoder count (rad). Until then a joint's reading is a constant offset from the
+    truth (the robot starts at rest on the path start).
+    """
+    moved = np.abs(q - q[0]) >= step
+    firsts = [int(np.argmax(col)) for col in moved.T if col.any()]
+    return max(firsts) if firsts else 0
