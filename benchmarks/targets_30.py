@@ -1,7 +1,8 @@
 """Issue 11's targets measured on run files: the table of the README's filtered-design section.
 
-Run: ilccf learn configs/experiments/*_30.toml -d runs && python benchmarks/targets_30.py runs/*_30.h5
-(prints a Markdown table; not a test — tests/test_scenarios_30.py checks the same targets).
+Run: ilccf learn configs/experiments/*_30.toml -d runs, then
+python benchmarks/targets_30.py runs/*_30.h5 (prints a Markdown table; not a test:
+tests/test_scenarios_30.py checks the same targets).
 """
 
 from __future__ import annotations
