@@ -362,3 +362,57 @@ def test_case1_for_20_iterations_converges_then_grows_by_the_predicted_factor_ab
             content.append(np.linalg.norm(np.fft.rfft(eps_p2 - eps_p2.mean())[band]))
     growth = (content[1] / content[0]) ** (1 / 10)
     assert growth == pytest.approx(predicted, rel=0.05)
+
+
+# --- the filtered design (issue 11) -----------------------------------------------------------
+
+
+def analysed_file(file: Path) -> dict:
+    return analysed({file.stem: file}, file.stem)
+
+
+@pytest.mark.parametrize("name", ["case1_fixed_rho025_30", "case3_ilccfu_30", "case4_ilccfi_30"])
+def test_the_filtered_design_is_predicted_to_converge_in_every_band_on_the_nominal_model(
+    name: str,
+) -> None:
+    doc = analysed_file(CONFIGS / f"experiments/{name}.toml")
+    assert doc["verdict"] == "converges monotonically", doc["verdict_detail"]
+    for j in doc["joints"]:
+        for r in (j["rho_min"], j["rho_mean"], j["rho_max"]):
+            assert r["bands_above_1_hz"] == []  # |F|² weights the learning: nothing above 1
+            assert r["lifted_norm_2"] <= 1.0 + 1e-9
+
+
+def test_with_5_percent_model_error_the_filtered_design_diverges_at_joint_4s_resonance() -> None:
+    # The true loop's gains are 1.05 times the design's: joint 4's lightly damped resonance
+    # (3.3 Hz, damping ratio 0.017) moves by 2.5 %, far more than its width, and the factor
+    # exceeds 1 there (1.48 at rho = 0.3). Over one execution (1.8 s, shorter than the
+    # resonance's time constant 2.9 s) the lifted matrix does not amplify (README).
+    doc = analysed_file(CONFIGS / "experiments/case5_fixed_rho030_noisy_30.toml")
+    assert doc["verdict"] == "converges, then diverges in 3.3–3.4 Hz", doc["verdict"]
+    joint_4 = doc["joints"][3]["rho_mean"]
+    assert 1.3 < joint_4["factor_max"] < 1.7 and 3.2 < joint_4["factor_max_hz"] < 3.45
+    assert all(
+        r["bands_above_1_hz"] == []
+        for i, j in enumerate(doc["joints"])
+        if i != 3
+        for r in (j["rho_min"], j["rho_mean"], j["rho_max"])
+    )
+    assert joint_4["lifted_norm_2"] <= 1.0 + 1e-9
+
+
+def test_the_frequency_grid_is_refined_at_a_resonance_narrower_than_its_spacing() -> None:
+    from ilccf_cli.simulation._prediction import resonance_grid
+
+    nominal = surrogate_loop(sampled_data_loop(KP, KD, TS))
+    true = sampled_data_loop(KP * 1.05, KD * 1.05, TS)
+    model = joint(true, nominal, j=3, n_e=None, measurement=FILTER_50HZ)
+    coarse = np.linspace(0.0, np.pi, 2001)  # 0.25 Hz spacing
+    fine = resonance_grid(coarse, [model])
+    assert fine.size > coarse.size and np.all(np.diff(fine) > 0)
+    # The peak is narrower than the even spacing: the refined grid finds its height, checked
+    # against a grid of 0.0001 Hz spacing around the resonance.
+    dense = 2.0 * np.pi * TS * np.linspace(3.0, 3.7, 7001)
+    peak = model.factor(0.3, dense).max()
+    assert model.factor(0.3, fine).max() == pytest.approx(peak, rel=1e-3)
+    assert model.factor(0.3, coarse).max() < 0.92 * peak

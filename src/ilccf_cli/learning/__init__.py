@@ -17,6 +17,14 @@ from ilccf_cli.learning._analysis import (
     loop_filter,
     markov_sequence,
 )
+from ilccf_cli.learning._filtered import (
+    FilteredLearner,
+    hann_window,
+    impulse_response,
+    lifted_filtered_gain,
+    lifted_reversed_filter,
+    smoothed_theta,
+)
 from ilccf_cli.learning._lifted import (
     error_transition,
     lifted_gains,
@@ -48,17 +56,23 @@ __all__ = [
     "lifted_figures",
     "loop_filter",
     "markov_sequence",
+    "FilteredLearner",
     "StateSpaceLearner",
     "TruncatedLearner",
     "continuous_loop",
     "discrete_zeros",
     "error_transition",
+    "hann_window",
+    "impulse_response",
     "joint_transfer",
+    "lifted_filtered_gain",
     "lifted_gains",
+    "lifted_reversed_filter",
     "lifted_markov",
     "natural_frequency_damping",
     "right_inverse",
     "sampled_data_loop",
+    "smoothed_theta",
     "surrogate_loop",
     "zoh_loop",
 ]

@@ -267,18 +267,22 @@ class JointLearning:
     def lifted(self, rho: float, n: int) -> list[FloatArray]:
         """Lifted error propagation over ``n`` samples, one (n, n) matrix per true loop.
 
-        ``Q_n (I − (1 − ρ) H_n F_n X_n G_n)``: for causal operators exactly the propagation of a
-        joint's error over a window that starts at rest (the Toeplitz factors commute).
+        ``Q_n (I − (1 − ρ) F_n H_n G_n X_n)``, in the order the signals pass: the measured error
+        through the design's extra filter X, the learning filter G, the true loop H and the
+        measurement filter F. Causal Toeplitz factors commute, so for causal operators the order
+        does not matter; a non-causal X (a lag) does not commute with the others.
         """
-        chain = self.learning.lifted(n)
-        for op in (self.measurement, self.extra):
-            if op is not None:
-                chain = op.lifted(n) @ chain
+        learn = self.learning.lifted(n)
+        if self.extra is not None:
+            learn = learn @ self.extra.lifted(n)
         eye = np.eye(n)
         q = self.robustness.lifted(n) if self.robustness is not None else None
         out = []
         for plant in self.plants:
-            E = eye - (1.0 - rho) * (plant.lifted(n) @ chain)
+            path = plant.lifted(n) @ learn
+            if self.measurement is not None:
+                path = self.measurement.lifted(n) @ path
+            E = eye - (1.0 - rho) * path
             out.append(q @ E if q is not None else E)
         return out
 

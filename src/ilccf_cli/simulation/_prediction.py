@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from ilccf_cli.config._models import ExperimentConfig, MeasurementConfig
 from ilccf_cli.errors import InputError
 from ilccf_cli.fuzzy import Regulator
-from ilccf_cli.learning import TruncatedLearner, sampled_data_loop
+from ilccf_cli.learning import FilteredLearner, TruncatedLearner, sampled_data_loop
 from ilccf_cli.learning._analysis import (
     JointLearning,
     LiftedFigures,
@@ -273,7 +273,15 @@ def design_filters(design: Design, joint: int) -> tuple[Operator | None, Operato
     error before its inverse (for example to compensate F's phase) or the command after it returns
     them here, as :class:`~ilccf_cli.learning._analysis.Rational` or
     :class:`~ilccf_cli.learning._analysis.ZeroPhase` (or any ``Operator``).
+
+    The filtered design (issue 11) learns from ε̃(k) = Σ_s f(s) ε(k + s + s0): X is that FIR,
+    ``z^{d−1+s0} Σ_s f(s) z^{−(d−1−s)}`` (F* truncated at d taps, advanced by its lag), and
+    Q = 1. Its dead zones and the smoothing of Θ are nonlinear or time-varying and are left out:
+    the analysis is of the linear law they act on.
     """
+    if isinstance(design.learner, FilteredLearner):
+        f = design.learner.fir
+        return Rational(f[::-1], advance=f.size - 1 + design.learner.fir_offset), None
     return None, None
 
 
@@ -293,7 +301,10 @@ def joint_models(
     """
     scales, coupling = model_mismatch(scenario)
     summary = np.vstack([scales.mean(axis=0), scales.min(axis=0), scales.max(axis=0)])
-    n_e = design.learner.n_e if isinstance(design.learner, TruncatedLearner) else None
+    learner = (
+        design.learner.inner if isinstance(design.learner, FilteredLearner) else design.learner
+    )
+    n_e = learner.n_e if isinstance(learner, TruncatedLearner) else None
     F = measurement_filter(config.measurement, scenario.ts)
     candidates = [summary[0]] if np.ptp(scales, axis=0).max() <= 1e-9 else list(summary)
     loops = [
@@ -356,9 +367,12 @@ def noise_gain(design: Design, scenario: Scenario, noise: FloatArray, rho: float
         theta[5] = 1.0
     learner = design.learner
     learner.reset()
-    dr = np.empty((T, scenario.true_robot.m))
-    for k in range(T):
-        dr[k] = learner.step(eps[k], J[k], theta)
+    if isinstance(learner, FilteredLearner):  # lagged: rows come late, the last at the end
+        dr = learner.execution(eps, J, np.broadcast_to(theta, (T, theta.size)))
+    else:
+        dr = np.empty((T, scenario.true_robot.m))
+        for k in range(T):
+            dr[k] = learner.step(eps[k], J[k], theta)
     learner.reset()
     return np.asarray(np.sqrt(np.mean(dr**2, axis=0)))
 
@@ -444,10 +458,39 @@ def rho_range(regulator: Regulator, baseline: Execution) -> dict[str, float]:
     }
 
 
+_ROUNDING = 1e-9
+
+
+def resonance_grid(w: FloatArray, joints: list[JointLearning], points: int = 401) -> FloatArray:
+    """The grid ``w`` (rad/sample) refined around every lightly damped pole of the true loops.
+
+    A pole z = e^{−σ ± iθ} makes a peak of width about σ at θ; with damping ratios of 0.02–0.04
+    (joints 1 and 4 of the RA610) that is 0.06 Hz, far below an even grid's spacing of 0.25 Hz.
+    Around each pole ``points`` more frequencies span θ ± 20σ, so that a model error's factor
+    above 1 at a resonance is not stepped over.
+    """
+    extra = [w]
+    for joint in joints:
+        for plant in joint.plants:
+            for z in np.roots(plant.a) if plant.a.size > 1 else []:  # a(z⁻¹): z² a0 + z a1 + a2
+                theta, sigma = abs(float(np.angle(z))), -float(np.log(abs(z)))
+                if 0.0 < theta < np.pi and 0.0 < sigma < 0.2 * theta:
+                    half = 20.0 * sigma
+                    extra.append(
+                        np.linspace(max(0.0, theta - half), min(np.pi, theta + half), points)
+                    )
+    return np.unique(np.concatenate(extra))
+
+
 def _verdict(
-    joints: list[JointAnalysis], predicted: list[float], baseline_mm: float
+    joints: list[JointAnalysis], predicted: list[float], baseline_mm: float, nyquist_hz: float
 ) -> tuple[str, str]:
-    """Verdict per design from the per-joint figures and the predicted first iteration."""
+    """Verdict per design from the per-joint figures and the predicted first iteration.
+
+    The bands where the factor exceeds 1 (any joint, any ρ) are merged and named: "above X Hz"
+    for a band that reaches (95 % of) Nyquist, "in X–Y Hz" for a narrow one (a resonance that a
+    model error detunes).
+    """
     worst_band = max(r.factor_error_band for j in joints for r in j.per_rho.values())
     bands = [
         (b[0], j.name, label)
@@ -462,16 +505,30 @@ def _verdict(
         f"factor in the error band up to {worst_band:.3g}; predicted first-iteration RMS ratio "
         f"{first:.3g}; lifted spectral radius up to {radius:.3g}, 2-norm up to {norm:.3g}"
     )
-    if radius >= 1.0 or worst_band >= 1.0 or not first < 1.0:
+    # A factor of 1 is a direction that is not learnt (where |F|² ≈ 0 for the filtered design),
+    # neither converging nor diverging: rounding of 1 (1e-9) is not divergence.
+    if radius > 1.0 + _ROUNDING or worst_band >= 1.0 or not first < 1.0:
         return "diverges", detail
     if bands:
         start, name, label = min(bands)
         rho = next(j.per_rho[label].rho for j in joints if j.name == name)
+        merged: list[list[float]] = []
+        for lo, hi in sorted(
+            b for j in joints for r in j.per_rho.values() for b in r.bands_above_1_hz
+        ):
+            if merged and lo <= merged[-1][1] + 1.0:
+                merged[-1][1] = max(merged[-1][1], hi)
+            else:
+                merged.append([lo, hi])
+        named = [
+            f"above {lo:.0f} Hz" if hi >= 0.95 * nyquist_hz else f"in {lo:.1f}–{hi:.1f} Hz"
+            for lo, hi in merged
+        ]
         return (
-            f"converges, then diverges above {start:.0f} Hz",
+            f"converges, then diverges {' and '.join(named)}",
             f"{detail}; factor above 1 from {start:.1f} Hz ({name}, ρ = {rho:.3g})",
         )
-    if norm > 1.0:
+    if norm > 1.0 + _ROUNDING:
         return "converges, not monotonically", detail
     return "converges monotonically", detail
 
@@ -524,7 +581,7 @@ def analyze(
     band_hz = energy_band_hz(spectrum_hz, amplitudes, ERROR_BAND_SHARE)
     w_spec = 2.0 * np.pi * spectrum_hz * ts
 
-    w = np.linspace(0.0, np.pi, n_frequencies)
+    w = resonance_grid(np.linspace(0.0, np.pi, n_frequencies), joints_model)
     f_hz = w / (2.0 * np.pi * ts)
     noise = measurement_error(config.measurement, ts, baseline)
     noise_rms = (
@@ -582,9 +639,12 @@ def analyze(
         config.learning.iterations,
         config.guard.max_position_error_mm,
     )
-    verdict, detail = _verdict(joints, predicted, baseline_mm)
+    verdict, detail = _verdict(joints, predicted, baseline_mm, 0.5 / ts)
     notes = _notes(config, design, scales, coupling)
-    n_e = design.learner.n_e if isinstance(design.learner, TruncatedLearner) else None
+    learner = (
+        design.learner.inner if isinstance(design.learner, FilteredLearner) else design.learner
+    )
+    n_e = learner.n_e if isinstance(learner, TruncatedLearner) else None
     ticks = scenario.servo_ticks
     result = AnalysisResult(
         name=config.name,

@@ -19,7 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli.config._models import (
+    FilteredDesign,
     GuardConfig,
+    MeasurementConfig,
     PaperDesign,
     RobustDesign,
     UntruncatedDesign,
@@ -28,6 +30,7 @@ from ilccf_cli.errors import DivergenceError
 from ilccf_cli.fuzzy import Regulator
 from ilccf_cli.learning import (
     DiscreteLoop,
+    FilteredLearner,
     StateSpaceLearner,
     TruncatedLearner,
     sampled_data_loop,
@@ -41,12 +44,13 @@ from ilccf_cli.path import (
 )
 from ilccf_cli.robot import Admissibility, admissibility, limit_checks
 from ilccf_cli.simulation._analysis import local_divergence
+from ilccf_cli.simulation._filtered import filtered_design
 from ilccf_cli.simulation._measurement import IdealMeasurement, Measurement
 from ilccf_cli.simulation._plant import Plant, PlantResponse
 from ilccf_cli.simulation._scenario import Scenario
 
 FloatArray = NDArray[np.float64]
-LearningDesign = PaperDesign | RobustDesign | UntruncatedDesign
+LearningDesign = PaperDesign | RobustDesign | UntruncatedDesign | FilteredDesign
 
 
 @dataclass(frozen=True)
@@ -56,7 +60,7 @@ class Design:
     name: str
     loop: DiscreteLoop
     tangential: bool
-    learner: TruncatedLearner | StateSpaceLearner
+    learner: TruncatedLearner | StateSpaceLearner | FilteredLearner
 
     @property
     def components(self) -> int:
@@ -64,8 +68,17 @@ class Design:
         return 6 if self.tangential else 5
 
 
-def make_design(learning: LearningDesign, scenario: Scenario) -> Design:
-    """Build the loop and the online learner of a design (SPEC section 3)."""
+def make_design(
+    learning: LearningDesign,
+    scenario: Scenario,
+    measurement: MeasurementConfig | None = None,
+    component_floor: FloatArray | None = None,
+) -> Design:
+    """Build the loop and the online learner of a design (SPEC section 3).
+
+    The filtered design also needs the learning measurement (its low-pass filter gives ``F*``)
+    and the measurement floor of each contour component (5,) (its dead zone).
+    """
     kp, kd, ts = scenario.kp, scenario.kd, scenario.ts
 
     def base(model: str) -> DiscreteLoop:
@@ -79,6 +92,11 @@ def make_design(learning: LearningDesign, scenario: Scenario) -> Design:
     if isinstance(learning, RobustDesign):
         loop = surrogate_loop(base(learning.model))
         return Design("robust", loop, True, TruncatedLearner(loop, learning.n_e, 6))
+    if isinstance(learning, FilteredDesign):
+        loop, learner = filtered_design(
+            learning, scenario, measurement, component_floor, base(learning.model)
+        )
+        return Design("filtered", loop, True, learner)
     loop = base(learning.model)
     if learning.surrogate:
         loop = surrogate_loop(loop)
@@ -272,10 +290,13 @@ def run(
             if tangential:  # Theta_t = 1: learning leaves the timing along the path alone (R2)
                 theta = np.hstack([theta, np.ones((T, 1))])
             learner = design.learner
-            learner.reset()
-            dr = np.empty_like(r)
-            for k in range(T):
-                dr[k] = learner.step(eps[k], J[k], theta[k])
+            if isinstance(learner, FilteredLearner):  # rows final with a lag, same data
+                dr = learner.execution(eps, J, theta)
+            else:
+                learner.reset()
+                dr = np.empty_like(r)
+                for k in range(T):
+                    dr[k] = learner.step(eps[k], J[k], theta[k])
             execution.theta, execution.firing, execution.fallback = theta, out.firing, out.fallback
             execution.r_next = r + dr
             if not np.all(np.isfinite(execution.r_next)):
