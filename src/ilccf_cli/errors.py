@@ -17,3 +17,9 @@ class DivergenceError(IlccfError, RuntimeError):
     """The simulation or the learning left its safe region. Exit code 3."""
 
     exit_code = 3
+
+
+class StorageError(IlccfError, OSError):
+    """A run could not be stored (disk full, I/O error): the completed executions are kept. Exit 4."""
+
+    exit_code = 4

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import signal
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -12,12 +12,13 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from ilccf_cli._signals import INTERRUPTS
 from ilccf_cli.cli._app import app, console, handle_errors, report_error
 from ilccf_cli.cli._prepare import Prepared, prepare
 from ilccf_cli.config import LoadedExperiment, load_experiment
 from ilccf_cli.errors import DivergenceError, InputError
 from ilccf_cli.simulation._run import Execution, run
-from ilccf_cli.storage import RunWriter, check_writable
+from ilccf_cli.storage import FORMAT, RunLock, RunWriter, check_replaceable, check_writable
 
 ExperimentsArg = Annotated[
     list[Path], typer.Argument(help="Experiment TOML file(s).", show_default=False)
@@ -29,6 +30,16 @@ OutputOpt = Annotated[
 OutputDirOpt = Annotated[
     Path, typer.Option("--output-dir", "-d", help="Folder of the run files <name>.h5.")
 ]
+ForceOpt = Annotated[
+    bool,
+    typer.Option(
+        "--force",
+        help="Replace an existing ilccf run of the same name (a file that is not a run is never "
+        "replaced).",
+    ),
+]
+#: Upper bound of ``simulate -n`` (and of the learning iterations + 1).
+MAX_EXECUTIONS = 1001
 
 
 def _datasets(e: Execution) -> dict[str, Any]:
@@ -135,9 +146,11 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         TextColumn("{task.fields[metrics]}"),
     )
     console.print(f"[bold]{config.name}[/] → {output}")
+    INTERRUPTS.check()
     writer = RunWriter(output, attrs, path_group)  # cleans up after itself if it fails
     try:
-        with Progress(*columns, console=console, transient=False) as progress:
+        # A signal waits for the next safe point (INTERRUPTS.check); a second one stops at once.
+        with INTERRUPTS.deferred(writer.abandon), Progress(*columns, console=console, transient=False) as progress:
             tasks = [
                 progress.add_task(
                     "baseline   " if j == 0 else f"iteration {j}",
@@ -149,6 +162,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
             ]
 
             def on_sample(j: int, k: int) -> None:
+                INTERRUPTS.check()
                 progress.update(tasks[j], completed=k)
 
             def on_execution(e: Execution) -> None:
@@ -173,6 +187,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
                 )
                 if e.index + 1 < executions:
                     progress.start_task(tasks[e.index + 1])
+                INTERRUPTS.check()
 
             run(scenario, settings, design, regulator, on_execution, measurement, on_sample)
     except DivergenceError as exc:
@@ -182,13 +197,14 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         console.print(f"kept {len(done)} execution(s) in {output}" if kept else "no file written")
         report_error(message, exc.exit_code)
         return exc.exit_code
-    except KeyboardInterrupt:
-        kept = writer.finish("interrupted", "interrupted by the user")
-        console.print(
-            f"interrupted: kept {len(done)} execution(s) in {output}"
+    except KeyboardInterrupt as exc:
+        kept = writer.finish("interrupted", "interrupted by a signal")
+        detail = (
+            f"kept {len(done)} completed execution(s) in {output}, status 'interrupted'"
             if kept
-            else "interrupted: no execution completed, no file written"
+            else "no execution completed, no file written"
         )
+        exc.detail = detail  # type: ignore[attr-defined]
         raise
     except BaseException:
         writer.finish("failed", "stopped by an error")
@@ -212,29 +228,39 @@ def _outputs(loaded: list[LoadedExperiment], output: Path | None, folder: Path) 
     return outputs
 
 
-def _terminate(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt  # SIGTERM ends a run as Ctrl-C does: completed executions are kept
-
-
 def _run_all(
-    experiments: list[Path], output: Path | None, folder: Path, learn: bool, count: int | None
+    experiments: list[Path],
+    output: Path | None,
+    folder: Path,
+    learn: bool,
+    count: int | None,
+    force: bool = False,
 ) -> None:
     loaded = [load_experiment(file) for file in experiments]
     outputs = _outputs(loaded, output, folder)
+    inputs = {str(Path(f).resolve()) for item in loaded for f in item.texts}
     for out in outputs:
         check_writable(out)
+        if str(out.resolve()) in inputs:
+            raise InputError(f"{out}: is one of the experiment's own input files; refusing to "
+                             "write a run over it")
+        check_replaceable(out, force, FORMAT)
     # Every experiment is prepared (robot, path, regulator, tables, measurement) before the first
     # one runs, so that a bad file among several is found at once.
+    console.print(f"preparing {len(loaded)} experiment(s) (robot, path, IK, regulator) …")
     prepared = [prepare(item) for item in loaded]
     code = 0
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        for item, out in zip(prepared, outputs, strict=True):
-            config = item.loaded.config
-            executions = count if count is not None else config.learning.iterations + 1
-            code = max(code, _run_one(item, out, learn, executions))
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with ExitStack() as stack:
+        # One writer per run file: a second `learn` of the same output fails here, at once.
+        for out in outputs:
+            stack.callback(RunLock(out).acquire().release)
+            check_replaceable(out, force, FORMAT)  # again: another run may have ended meanwhile
+        with INTERRUPTS.deferred(lambda: "every run finished before it is complete"):
+            for item, out in zip(prepared, outputs, strict=True):
+                config = item.loaded.config
+                executions = count if count is not None else config.learning.iterations + 1
+                code = max(code, _run_one(item, out, learn, executions))
+            INTERRUPTS.check()  # a signal after the last safe point still ends with its code
     if code:
         raise typer.Exit(code)
 
@@ -242,10 +268,13 @@ def _run_all(
 @app.command()
 @handle_errors
 def learn(
-    experiments: ExperimentsArg, output: OutputOpt = None, output_dir: OutputDirOpt = Path("runs")
+    experiments: ExperimentsArg,
+    output: OutputOpt = None,
+    output_dir: OutputDirOpt = Path("runs"),
+    force: ForceOpt = False,
 ) -> None:
     """Run online ILCC: a baseline execution and the configured learning iterations."""
-    _run_all(experiments, output, output_dir, learn=True, count=None)
+    _run_all(experiments, output, output_dir, learn=True, count=None, force=force)
 
 
 @app.command()
@@ -255,8 +284,16 @@ def simulate(
     output: OutputOpt = None,
     output_dir: OutputDirOpt = Path("runs"),
     executions: Annotated[
-        int, typer.Option("--executions", "-n", min=1, help="Executions to run, all with r = q_d.")
+        int,
+        typer.Option(
+            "--executions",
+            "-n",
+            min=1,
+            max=MAX_EXECUTIONS,
+            help="Executions to run, all with r = q_d.",
+        ),
     ] = 1,
+    force: ForceOpt = False,
 ) -> None:
     """Run executions without learning (the baseline), as configured for the experiment."""
-    _run_all(experiments, output, output_dir, learn=False, count=executions)
+    _run_all(experiments, output, output_dir, learn=False, count=executions, force=force)

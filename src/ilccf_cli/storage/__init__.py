@@ -1,5 +1,7 @@
 """Storage: HDF5 run files."""
 
+from ilccf_cli.storage._claim import RunLock, check_replaceable, run_format
+
 from ilccf_cli.storage._hdf5 import (
     DATASETS,
     FORMAT,
@@ -15,7 +17,10 @@ __all__ = [
     "DATASETS",
     "FORMAT",
     "METRICS",
+    "RunLock",
     "RunWriter",
+    "check_replaceable",
+    "run_format",
     "check_writable",
     "StoredExecution",
     "StoredRun",

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli import __version__
-from ilccf_cli.errors import InputError
+from ilccf_cli.errors import InputError, StorageError
 
 FORMAT = "ilccf-run-1"
 
@@ -59,6 +59,10 @@ def check_writable(file: Path) -> None:
     and its nearest existing folder must let a file be created in it (tried, not assumed: root
     passes permission checks on /proc too).
     """
+    try:
+        file.resolve(strict=False)
+    except (RuntimeError, OSError):  # RuntimeError: Python 3.11's report of a symlink loop
+        raise InputError(f"{file}: is a symbolic link loop") from None
     if file.is_dir():
         raise InputError(f"{file}: expected a file name, found a directory")
     if file.exists() and not file.is_file():
@@ -92,6 +96,8 @@ class RunWriter:
             file = file.resolve()  # write the run where the link points, keep the link
         self.file = file
         self.count = 0
+        self._busy = False  # inside an HDF5 call: a signal handler must not touch the file
+        self._closed = False
         self._tmp = file.with_name(f".{file.name}.{os.getpid()}.part")
         try:
             file.parent.mkdir(parents=True, exist_ok=True)
@@ -101,10 +107,16 @@ class RunWriter:
                 f"{file}: cannot create the run file ({exc.strerror or exc})"
             ) from None
         try:
+            self._busy = True
             self._write_header(attrs, path_group)
+        except OSError as exc:
+            self.discard()
+            raise StorageError(f"{file}: cannot write the run file ({_reason(exc)})") from None
         except BaseException:
             self.discard()
             raise
+        finally:
+            self._busy = False
 
     def _write_header(self, attrs: dict[str, Any], path_group: dict[str, Any]) -> None:
         for key, value in attrs.items():
@@ -116,7 +128,7 @@ class RunWriter:
         group = self._h5.create_group("path")
         for key, value in path_group.items():
             if isinstance(value, np.ndarray) and value.ndim >= 1 and value.dtype != object:
-                group.create_dataset(key, data=value)
+                _dataset(group, key, value)
             else:
                 group.attrs[key] = value
         self._h5.create_group("executions")
@@ -126,14 +138,28 @@ class RunWriter:
         """Write execution ``index`` with its datasets and attributes, then flush.
 
         The group is written as ``executions/_writing`` and renamed when complete, so an
-        interruption in the middle leaves no execution without its metrics.
+        interruption in the middle leaves no execution without its metrics. If the write fails
+        (disk full, I/O error), the file keeps the completed executions with status ``failed``
+        (or is removed if there are none) and :class:`~ilccf_cli.errors.StorageError` is raised.
         """
+        self._busy = True
+        try:
+            self._add(index, datasets, attrs)
+        except OSError as exc:
+            kept = self._salvage(f"cannot write execution {index}: {_reason(exc)}")
+            raise StorageError(
+                f"{self.file}: cannot write execution {index} ({_reason(exc)}); {kept}"
+            ) from None
+        finally:
+            self._busy = False
+
+    def _add(self, index: int, datasets: dict[str, NDArray[Any]], attrs: dict[str, Any]) -> None:
         executions = self._h5["executions"]
         if "_writing" in executions:
             del executions["_writing"]
         group = executions.create_group("_writing")
         for name, data in datasets.items():
-            ds = group.create_dataset(name, data=data)
+            ds = _dataset(group, name, data)
             unit, samples = DATASETS[name]
             ds.attrs["unit"] = unit
             ds.attrs["samples"] = samples
@@ -142,13 +168,58 @@ class RunWriter:
         executions.move("_writing", str(index))
         self._h5.flush()
         if self.count == 0:
-            try:
-                os.replace(self._tmp, self.file)  # the open file goes on under its final name
-            except OSError as exc:
-                raise InputError(
-                    f"{self.file}: cannot write the run file ({exc.strerror})"
-                ) from None
+            os.replace(self._tmp, self.file)  # the open file goes on under its final name
         self.count += 1
+
+    def _salvage(self, message: str) -> str:
+        """After a failed write: drop the partial group, mark the file failed, close it."""
+        if self.count == 0:
+            self.discard()
+            return "no execution completed, no file written"
+        try:
+            executions = self._h5["executions"]
+            if "_writing" in executions:
+                del executions["_writing"]
+            self._h5.attrs["status"] = "failed"
+            self._h5.attrs["message"] = message
+            self._h5.flush()
+        except Exception:  # noqa: BLE001, S110 - the disk may refuse even this; the last flush holds
+            pass
+        self._close()
+        return f"kept {self.count} completed execution(s) in {self.file}, status 'failed'"
+
+    def _close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._h5.close()
+        except Exception:  # noqa: BLE001, S110 - what was flushed stays readable
+            pass
+
+    def abandon(self) -> str:
+        """Stop writing at once (called from a signal handler); return what the file keeps.
+
+        Outside an HDF5 call the file is closed with status ``interrupted``; inside one it is
+        left as a kill would leave it (readable, every completed execution intact, status
+        ``running``); before the first execution the temporary file is removed.
+        """
+        if self._closed:
+            return f"{self.file} as written"
+        if self.count == 0:
+            self._closed = True
+            self._tmp.unlink(missing_ok=True)
+            return "no execution completed, no file written"
+        if self._busy:
+            self._closed = True
+            return f"kept {self.count} completed execution(s) in {self.file} (status 'running')"
+        try:
+            self._h5.attrs["status"] = "interrupted"
+            self._h5.attrs["message"] = "interrupted twice: stopped at once"
+        except Exception:  # noqa: BLE001, S110
+            pass
+        self._close()
+        return f"kept {self.count} completed execution(s) in {self.file}"
 
     def set_root(self, key: str, value: Any) -> None:
         """Set a root attribute (for values known only once the run has started)."""
@@ -160,18 +231,52 @@ class RunWriter:
         A run without any completed execution leaves no file (and an earlier run of the same name
         stays as it was).
         """
+        if self._closed:
+            return self.count > 0
         if not self.count:
             self.discard()
             return False
-        self._h5.attrs["status"] = status
-        self._h5.attrs["message"] = message
-        self._h5.close()
+        self._busy = True
+        try:
+            executions = self._h5["executions"]
+            if "_writing" in executions:
+                del executions["_writing"]
+            self._h5.attrs["status"] = status
+            self._h5.attrs["message"] = message
+            self._h5.flush()
+        except OSError as exc:
+            self._close()
+            raise StorageError(
+                f"{self.file}: cannot record the run's status '{status}' ({_reason(exc)}); "
+                f"its {self.count} completed execution(s) are kept"
+            ) from None
+        finally:
+            self._busy = False
+        self._close()
         return True
 
     def discard(self) -> None:
         """Close and delete the temporary file (nothing was written)."""
-        self._h5.close()
+        self._close()
         self._tmp.unlink(missing_ok=True)
+
+
+def _dataset(group: h5py.Group, name: str, data: Any) -> h5py.Dataset:
+    """A dataset with a Fletcher32 checksum (so that flipped bytes are detected on reading)."""
+    array = np.asarray(data)
+    if array.ndim == 0 or array.size == 0:
+        return group.create_dataset(name, data=array)  # a checksum needs chunks, and chunks data
+    return group.create_dataset(name, data=array, fletcher32=True)
+
+
+def _reason(exc: OSError) -> str:
+    """The cause of an OSError in a few words (h5py puts the C library's message in the text)."""
+    if exc.strerror:
+        return exc.strerror
+    text = str(exc)
+    if "No space left" in text or "errno = 28" in text:
+        return "No space left on device"
+    return " ".join(text.split())[:200]
 
 
 @dataclass(frozen=True)

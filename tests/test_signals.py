@@ -1,0 +1,132 @@
+"""Real SIGINT and SIGTERM sent to `ilccf learn` subprocesses at seeded random moments.
+
+Each trial starts a short learning run (T = 896, eight iterations, about 2 s in all with start-up)
+and sends one signal, or two in quick succession, at a random moment from start-up to the end.
+Claims checked for every trial:
+
+- one signal: exit 128 + signal number (or 0 if the run had already ended), one `error:` line on
+  standard error, no traceback, no "Exception ignored"; the file, if any, is a readable run with
+  status `interrupted` (or `complete`), executions 0..n-1 with their metrics, no `_writing` group,
+  no `.part` or `.lock` file left;
+- two signals: exit 130, one line, and a file that is either absent or readable with every
+  execution it lists intact.
+
+`ILCCF_SIGNAL_TRIALS=200 pytest tests/test_signals.py` runs more trials (default 6 + 3).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import pytest
+
+from ilccf_cli.storage import read_run
+
+from .conftest import CONFIGS
+
+TRIALS = int(os.environ.get("ILCCF_SIGNAL_TRIALS", "6"))
+ENTRY = "from ilccf_cli._entry import main; main()"
+
+
+def short_experiment(folder: Path) -> Path:
+    """Case 1 at a 2 ms sample time with eight iterations (about 1 s of running)."""
+    path = folder / "path.toml"
+    path.write_text(
+        (CONFIGS / "paths/circle_r20.toml")
+        .read_text()
+        .replace("sample_time_s = 0.001", "sample_time_s = 0.002")
+    )
+    text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
+    text = text.replace('"../robots/', f'"{CONFIGS}/robots/')
+    text = text.replace('"../paths/circle_r20.toml"', f'"{path}"')
+    text = text.replace("iterations = 6", "iterations = 8")
+    exp = folder / "short.toml"
+    exp.write_text(text)
+    return exp
+
+
+def trial(folder: Path, delays: list[float], signums: list[int]) -> dict[str, object]:
+    """Start a run, send ``signums[i]`` after ``delays[i]`` s; return what happened."""
+    exp = short_experiment(folder)
+    out = folder / "run.h5"
+    env = dict(os.environ, COLUMNS="80")
+    process = subprocess.Popen(
+        [sys.executable, "-c", ENTRY, "learn", str(exp), "-o", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=folder,
+    )
+    start = time.monotonic()
+    sent = 0
+    for delay, signum in zip(delays, signums, strict=True):
+        time.sleep(max(0.0, start + delay - time.monotonic()))
+        if process.poll() is not None:
+            break
+        process.send_signal(signum)
+        sent += 1
+    _, stderr = process.communicate(timeout=60)
+    return {
+        "code": process.returncode,
+        "stderr": stderr,
+        "sent": sent,
+        "out": out,
+        "left": sorted(p.name for p in folder.iterdir() if p.suffix in {".part", ".lock"}),
+    }
+
+
+def check_file(out: Path, one_signal: bool) -> str | None:
+    """The run's status (None if no file), after checking that it is whole."""
+    if not out.exists():
+        return None
+    run = read_run(out)  # refuses a file that is not a whole run
+    assert [e.index for e in run.executions] == list(range(len(run.executions)))
+    for e in run.executions:
+        assert len(e.signal("e_position")) == 896
+    if one_signal:
+        with h5py.File(out) as h5:
+            assert "_writing" not in h5["executions"]
+    return str(run.attrs["status"])
+
+
+def check_stderr(stderr: str) -> None:
+    assert "Traceback" not in stderr and "Exception ignored" not in stderr, stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: interrupted"), stderr
+
+
+@pytest.mark.parametrize("number", range(TRIALS))
+def test_one_signal_stops_the_run_at_a_safe_point(tmp_path: Path, number: int) -> None:
+    rng = random.Random(1000 + number)
+    signum = rng.choice([signal.SIGINT, signal.SIGTERM])
+    result = trial(tmp_path, [rng.uniform(0.05, 1.6)], [signum])
+    status = check_file(result["out"], one_signal=True)  # type: ignore[arg-type]
+    if result["sent"] == 0 or (result["code"] == 0 and status == "complete"):
+        pytest.skip("the run ended before the signal")  # not counted as a signal sent
+    assert result["code"] == 128 + signum, result
+    check_stderr(str(result["stderr"]))
+    assert status in {None, "interrupted", "complete"}
+    assert result["left"] == [], result
+
+
+@pytest.mark.parametrize("number", range(max(1, TRIALS // 2)))
+def test_a_second_signal_stops_at_once_and_leaves_a_readable_file(
+    tmp_path: Path, number: int
+) -> None:
+    rng = random.Random(2000 + number)
+    first = rng.uniform(0.8, 1.5)  # mostly while executions are being written
+    result = trial(tmp_path, [first, first + rng.uniform(0.0, 0.02)], [signal.SIGINT] * 2)
+    if result["sent"] < 2:
+        pytest.skip("the run ended before the second signal")
+    assert result["code"] == 130, result
+    check_stderr(str(result["stderr"]))
+    check_file(result["out"], one_signal=False)  # type: ignore[arg-type]
+    assert not [name for name in result["left"] if name.endswith(".part")], result  # type: ignore[union-attr]
