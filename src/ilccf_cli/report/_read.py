@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli.errors import InputError
-from ilccf_cli.storage import read_run
+from ilccf_cli.storage import read_run, verify_run
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -125,6 +125,7 @@ def load_run(file: Path) -> RunData:
         (a dataset is missing, unreadable or has the wrong shape). The message names the file.
     """
     stored = read_run(file)  # format, executions group, metrics attributes
+    verify_run(file)  # every dataset: checksum, shape, finite, metrics as stored
     try:
         with h5py.File(file, "r") as h5:
             path = h5["path"]

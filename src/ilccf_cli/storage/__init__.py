@@ -1,6 +1,7 @@
 """Storage: HDF5 run files."""
 
 from ilccf_cli.storage._claim import RunLock, check_replaceable, run_format
+from ilccf_cli.storage._verify import verify_run
 
 from ilccf_cli.storage._hdf5 import (
     DATASETS,
@@ -25,4 +26,5 @@ __all__ = [
     "StoredExecution",
     "StoredRun",
     "read_run",
+    "verify_run",
 ]

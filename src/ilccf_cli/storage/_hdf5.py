@@ -14,6 +14,7 @@ Layout (also in the README)::
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 from dataclasses import dataclass
@@ -29,6 +30,12 @@ from ilccf_cli import __version__
 from ilccf_cli.errors import InputError, StorageError
 
 FORMAT = "ilccf-run-1"
+#: Room kept free beyond an execution's data (metadata, the final status), bytes. HDF5 does not
+#: recover from a write that fails for want of space (h5py then crashed in 2 of 5 tries), so an
+#: execution is written only if it fits with this margin.
+SPACE_MARGIN = 1 << 20
+#: Objects of a file whose write failed: never deallocated (deallocating them crashes h5py).
+_FAILED: list[Any] = []
 
 #: name -> (unit, samples) of every per-execution dataset.
 DATASETS: dict[str, tuple[str, str]] = {
@@ -146,7 +153,10 @@ class RunWriter:
         try:
             self._add(index, datasets, attrs)
         except OSError as exc:
-            kept = self._salvage(f"cannot write execution {index}: {_reason(exc)}")
+            # Refused before writing (no room): the file is whole and can be marked; failed inside
+            # HDF5: the library's state is not to be trusted, the file keeps its last flush.
+            refused = getattr(exc, "filename", None) == "(not written)"
+            kept = self._salvage(f"cannot write execution {index}: {_reason(exc)}", refused)
             raise StorageError(
                 f"{self.file}: cannot write execution {index} ({_reason(exc)}); {kept}"
             ) from None
@@ -154,12 +164,15 @@ class RunWriter:
             self._busy = False
 
     def _add(self, index: int, datasets: dict[str, NDArray[Any]], attrs: dict[str, Any]) -> None:
+        self._check_space(sum(np.asarray(data).nbytes for data in datasets.values()))
         executions = self._h5["executions"]
         if "_writing" in executions:
             del executions["_writing"]
         group = executions.create_group("_writing")
+        self._objects = [executions, group]
         for name, data in datasets.items():
             ds = _dataset(group, name, data)
+            self._objects.append(ds)
             unit, samples = DATASETS[name]
             ds.attrs["unit"] = unit
             ds.attrs["samples"] = samples
@@ -171,11 +184,48 @@ class RunWriter:
             os.replace(self._tmp, self.file)  # the open file goes on under its final name
         self.count += 1
 
-    def _salvage(self, message: str) -> str:
-        """After a failed write: drop the partial group, mark the file failed, close it."""
+    def _check_space(self, nbytes: int) -> None:
+        """Raise OSError(ENOSPC) unless ``nbytes`` of data fit on the file's disk with a margin."""
+        try:
+            stat = os.statvfs(self._tmp.parent)
+        except OSError:
+            return
+        free = stat.f_bavail * stat.f_frsize
+        need = int(nbytes * 1.1) + SPACE_MARGIN
+        if free < need:
+            raise OSError(
+                errno.ENOSPC,
+                f"No space left on device: about {need / 1e6:.1f} MB needed, "
+                f"{free / 1e6:.1f} MB free",
+                "(not written)",
+            )
+
+    def _salvage(self, message: str, whole: bool) -> str:
+        """After a failed write: mark the file failed and close it if ``whole``, else leave it.
+
+        A write that failed inside HDF5 leaves the library in a state where more writes (or
+        closing) crash it, so nothing more is written. The file is then what the failed write
+        left: in tries on a full tmpfs, HDF5 had already updated the group of the executions in
+        place and the file was damaged. That is why :meth:`_check_space` refuses a write that
+        would not fit before it starts; this path remains for a disk filled by another process.
+        """
+        _FAILED.extend(getattr(self, "_objects", []))  # see _FAILED
+        self._objects = []
         if self.count == 0:
-            self.discard()
+            if whole:
+                self.discard()
+            else:
+                _FAILED.append(self._h5)
+                self._closed = True
+                self._tmp.unlink(missing_ok=True)
             return "no execution completed, no file written"
+        if not whole:
+            _FAILED.append(self._h5)
+            self._closed = True
+            return (
+                f"{self.file} was left as last flushed, with {self.count} completed "
+                "execution(s); HDF5 may have damaged it in the failed write (ilccf report checks it)"
+            )
         try:
             executions = self._h5["executions"]
             if "_writing" in executions:
@@ -271,12 +321,12 @@ def _dataset(group: h5py.Group, name: str, data: Any) -> h5py.Dataset:
 
 def _reason(exc: OSError) -> str:
     """The cause of an OSError in a few words (h5py puts the C library's message in the text)."""
-    if exc.strerror:
-        return exc.strerror
-    text = str(exc)
+    text = str(exc.strerror or exc)
+    if exc.errno == errno.ENOSPC and not text.startswith("No space left on device:"):
+        return "No space left on device"
     if "No space left" in text or "errno = 28" in text:
         return "No space left on device"
-    return " ".join(text.split())[:200]
+    return " ".join(text.split("(")[0].split())[:200] or "I/O error"
 
 
 @dataclass(frozen=True)
@@ -342,8 +392,9 @@ def read_run(file: Path) -> StoredRun:
                 executions.append(
                     StoredExecution(i, {k: _plain(v) for k, v in g.attrs.items()}, file)
                 )
-    except OSError as exc:
-        raise InputError(f"{file}: not a readable HDF5 file ({exc})") from None
+    except (OSError, RuntimeError, KeyError, ValueError) as exc:
+        first = " ".join(str(exc).split()).split(" (")[0][:160] or type(exc).__name__
+        raise InputError(f"{file}: not a readable HDF5 run file ({first})") from None
     return StoredRun(file, attrs, executions)
 
 
