@@ -254,7 +254,8 @@ def _run_all(
         # One writer per run file: a second `learn` of the same output fails here, at once.
         for out in outputs:
             stack.callback(RunLock(out).acquire().release)
-            check_replaceable(out, force, FORMAT)  # again: another run may have ended meanwhile
+            # Again: another run of this name may have ended meanwhile.
+            check_replaceable(out, force, FORMAT, locked_by_us=True)
         with INTERRUPTS.deferred(lambda: "every run finished before it is complete"):
             for item, out in zip(prepared, outputs, strict=True):
                 config = item.loaded.config

@@ -36,13 +36,18 @@ def run_format(file: Path) -> str | None:
     return str(value) if value is not None else None
 
 
-def check_replaceable(file: Path, force: bool, run_format_name: str) -> None:
+def check_replaceable(
+    file: Path, force: bool, run_format_name: str, locked_by_us: bool = False
+) -> None:
     """Raise InputError unless writing ``file`` loses nothing (or ``force`` allows it).
 
-    A new name passes; an existing ilccf run passes with ``force``; anything else is refused.
+    A new name passes; an existing ilccf run passes with ``force``; anything else is refused. A
+    run that another process is writing is refused as such (unless ``locked_by_us``).
     """
     if not file.exists():
         return
+    if not locked_by_us:
+        RunLock(file).acquire().release()  # a run being written: say so (HDF5 would refuse to open)
     found = run_format(file)
     if found != run_format_name:
         what = "an HDF5 file" if found is not None or h5py.is_hdf5(file) else "a file"
