@@ -250,9 +250,10 @@ def test_a_run_failing_before_its_first_execution_keeps_the_earlier_file(tmp_pat
     configs = tmp_path / "configs"
     shutil.copytree(CONFIGS, configs)
     robot = configs / "robots/ra610.toml"
-    robot.write_text(robot.read_text().replace("kp = [185.0,", "kp = [1e9,"))  # the servo blows up
+    robot.write_text(robot.read_text().replace("kp = [185.0,", "kp = [5e7,"))  # the servo blows up
     result = runner.invoke(
-        app, ["learn", str(configs / "experiments/case1_fixed_rho025.toml"), "-o", str(out)]
+        app,
+        ["learn", str(configs / "experiments/case1_fixed_rho025.toml"), "-o", str(out), "--force"],
     )
     assert result.exit_code == 3 and "no file written" in result.output
     assert out.read_bytes() == before

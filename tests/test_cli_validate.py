@@ -99,13 +99,15 @@ def test_non_positive_gain(configs: Path) -> None:
     edit(configs / "robots/ra610.toml", "kd = [1.0,", "kd = [-1.0,")
     code, out = run_validate(configs)
     assert code == 2
-    assert "field 'gains.kd'" in out and "every gain must be positive, found -1.0" in out, out
+    assert "field 'gains.kd.0'" in out and "expected greater than 0, found -1.0" in out, out
 
 
 def test_non_positive_radius(configs: Path) -> None:
     edit(configs / "paths/circle_r20.toml", "radius_mm = 20.0", "radius_mm = 0.0")
     code, out = run_validate(configs)
-    assert code == 2 and "field 'circle.radius_mm'" in out and "greater than 0" in out, out
+    assert (
+        code == 2 and "field 'circle.radius_mm'" in out and "greater than or equal to 0.1" in out
+    ), out
 
 
 def test_zero_normal(configs: Path) -> None:

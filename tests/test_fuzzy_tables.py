@@ -362,7 +362,7 @@ def test_fixed_kind(tmp_path: Path) -> None:
         (
             "ilccfi_paper.toml",
             ('aggregation = "max"', 'aggregation = "min"'),
-            r"ilccfi_paper\.toml:\d+: field 'operators.aggregation': .*'max' or 'sum'; found 'min'",
+            r"ilccfi_paper\.toml:\d+: field 'operators.aggregation': .*'max' or 'sum', found 'min'",
         ),
         (
             "ilccfu_paper.toml",
@@ -372,7 +372,7 @@ def test_fixed_kind(tmp_path: Path) -> None:
         (
             "ilccfi_paper.toml",
             ("eps_o1 = 5.0e-5", "eps_o1 = -5.0e-5"),
-            r"ilccfi_paper\.toml:12: field 'universes.eps_o1': Input should be greater than 0",
+            r"ilccfi_paper\.toml:12: field 'universes.eps_o1': expected greater than 0",
         ),
         (
             "ilccfi_paper.toml",

@@ -97,7 +97,8 @@ class Interrupts:
                 stream.flush()
             except BaseException:  # noqa: BLE001, S110
                 pass
-        line = f"\nerror: interrupted{again} ({name}): stopped at once{'; ' + detail if detail else ''}\n"
+        detail = f"; {detail}" if detail else ""
+        line = f"\nerror: interrupted{again} ({name}): stopped at once{detail}\n"
         try:
             os.write(2, line.encode())
         finally:

@@ -20,6 +20,6 @@ class DivergenceError(IlccfError, RuntimeError):
 
 
 class StorageError(IlccfError, OSError):
-    """A run could not be stored (disk full, I/O error): the completed executions are kept. Exit 4."""
+    """A run could not be stored (disk full, I/O error); completed executions are kept. Exit 4."""
 
     exit_code = 4

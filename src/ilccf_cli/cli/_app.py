@@ -26,7 +26,6 @@ P = ParamSpec("P")
 R = TypeVar("R")
 
 
-
 class OneLineErrors(TyperGroup):
     """The root command group: usage errors become one ``error:`` line (exit 2), not a box."""
 

@@ -82,9 +82,45 @@ def _check_filter(loaded: LoadedExperiment, scenario: Scenario) -> None:
             )
 
 
+#: Largest memory a run may hold (every execution's signals stay in memory until the summary).
+MAX_RUN_BYTES = 4 << 30
+
+
+def _check_n_e(loaded: LoadedExperiment, scenario: Scenario) -> None:
+    n_e = getattr(loaded.config.learning, "n_e", None)
+    if n_e is not None and n_e > scenario.path.samples:
+        where = loaded.line_of(loaded.file, ("learning", "n_e"))
+        raise InputError(
+            f"{where}: field 'learning.n_e': expected at most T = {scenario.path.samples} "
+            f"(the samples of the path), found {n_e}"
+        )
+
+
+def check_run_size(prepared: Prepared, executions: int) -> None:
+    """Refuse a run whose signals would not fit in :data:`MAX_RUN_BYTES` (checked before it runs).
+
+    Per execution and sample: r, y, q, qdot, tau, r_next (m each), eps and theta (p each), the
+    rule firings (R), the four contour errors and two masks, in 8-byte numbers.
+    """
+    loaded, scenario = prepared.loaded, prepared.scenario
+    m = scenario.true_robot.m
+    rules = len(prepared.regulator.rule_names)
+    per_sample = 8 * (6 * m + 2 * 6 + rules + 6)
+    total = executions * (scenario.path.samples + 1) * per_sample
+    if total > MAX_RUN_BYTES:
+        where = loaded.line_of(loaded.file, ("learning", "iterations"))
+        raise InputError(
+            f"{where}: field 'learning.iterations': expected a run that fits in "
+            f"{MAX_RUN_BYTES / 2**30:g} GiB of memory, found {executions} executions x "
+            f"{scenario.path.samples} samples = about {total / 2**30:.1f} GiB (fewer "
+            "iterations, or a longer sample time)"
+        )
+
+
 def prepare(loaded: LoadedExperiment) -> Prepared:
     """Build robots, path, design, regulator and measurement floor; InputError if any fails."""
     scenario = build_scenario(loaded)
+    _check_n_e(loaded, scenario)
     _check_filter(loaded, scenario)
     regulator, from_baseline = _regulator(loaded)
     design = make_design(loaded.config.learning, scenario)

@@ -14,7 +14,7 @@ from rich.table import Table
 
 from ilccf_cli._signals import INTERRUPTS
 from ilccf_cli.cli._app import app, console, handle_errors, report_error
-from ilccf_cli.cli._prepare import Prepared, prepare
+from ilccf_cli.cli._prepare import Prepared, check_run_size, prepare
 from ilccf_cli.config import LoadedExperiment, load_experiment
 from ilccf_cli.errors import DivergenceError, InputError
 from ilccf_cli.simulation._run import Execution, run
@@ -150,7 +150,10 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
     writer = RunWriter(output, attrs, path_group)  # cleans up after itself if it fails
     try:
         # A signal waits for the next safe point (INTERRUPTS.check); a second one stops at once.
-        with INTERRUPTS.deferred(writer.abandon), Progress(*columns, console=console, transient=False) as progress:
+        with (
+            INTERRUPTS.deferred(writer.abandon),
+            Progress(*columns, console=console, transient=False) as progress,
+        ):
             tasks = [
                 progress.add_task(
                     "baseline   " if j == 0 else f"iteration {j}",
@@ -242,13 +245,19 @@ def _run_all(
     for out in outputs:
         check_writable(out)
         if str(out.resolve()) in inputs:
-            raise InputError(f"{out}: is one of the experiment's own input files; refusing to "
-                             "write a run over it")
+            raise InputError(
+                f"{out}: is one of the experiment's own input files; refusing to "
+                "write a run over it"
+            )
         check_replaceable(out, force, FORMAT)
     # Every experiment is prepared (robot, path, regulator, tables, measurement) before the first
     # one runs, so that a bad file among several is found at once.
     console.print(f"preparing {len(loaded)} experiment(s) (robot, path, IK, regulator) …")
     prepared = [prepare(item) for item in loaded]
+    for item in prepared:
+        check_run_size(
+            item, count if count is not None else item.loaded.config.learning.iterations + 1
+        )
     code = 0
     with ExitStack() as stack:
         # One writer per run file: a second `learn` of the same output fails here, at once.

@@ -12,7 +12,7 @@ import typer
 from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, handle_errors
-from ilccf_cli.cli._prepare import prepare
+from ilccf_cli.cli._prepare import check_run_size, prepare
 from ilccf_cli.config import ExperimentConfig, load_experiment
 from ilccf_cli.learning import (
     discrete_zeros,
@@ -33,6 +33,7 @@ def validate(experiment: ExperimentArg) -> None:
     """Load an experiment and everything it references, build the path and print a summary."""
     loaded = load_experiment(experiment)
     prepared = prepare(loaded)  # everything `learn` would check, regulator and tables included
+    check_run_size(prepared, loaded.config.learning.iterations + 1)
     scenario = prepared.scenario
     robot, path = scenario.true_robot, scenario.path
     ts = scenario.ts

@@ -67,11 +67,11 @@ class UniversesConfig(BaseModel):
 
     model_config = _STRICT
 
-    eps_p1: float = Field(gt=0, allow_inf_nan=False, description="Sphere constraint, m^2.")
-    eps_p2: float = Field(gt=0, allow_inf_nan=False, description="Plane constraint, m.")
-    eps_o1: float = Field(gt=0, allow_inf_nan=False, description="Tool axis O_x, 1.")
-    eps_o2: float = Field(gt=0, allow_inf_nan=False, description="Tool axis O_y, 1.")
-    eps_q6: float = Field(gt=0, allow_inf_nan=False, description="q6 - q6_d, rad.")
+    eps_p1: float = Field(gt=0, le=1e3, allow_inf_nan=False, description="Sphere constraint, m^2.")
+    eps_p2: float = Field(gt=0, le=1e3, allow_inf_nan=False, description="Plane constraint, m.")
+    eps_o1: float = Field(gt=0, le=1e3, allow_inf_nan=False, description="Tool axis O_x, 1.")
+    eps_o2: float = Field(gt=0, le=1e3, allow_inf_nan=False, description="Tool axis O_y, 1.")
+    eps_q6: float = Field(gt=0, le=1e3, allow_inf_nan=False, description="q6 - q6_d, rad.")
 
     def as_array(self) -> NDArray[np.float64]:
         """Return the five values in input order, shape (5,)."""

@@ -2,6 +2,11 @@
 
 Every model forbids unknown keys and describes every field; `ilccf schema` prints the JSON Schema.
 Units are in the field names where they are not SI (``radius_mm``).
+
+Bounds: every number is finite (inf and NaN are refused by every model) and has a range that a
+real experiment on this kind of arm could need and a runaway could not (a radius up to 2 m, a
+sample time from 10 µs to 0.1 s, up to 1000 learning iterations, …). The bounds are in the
+fields below and in the README's config reference.
 """
 
 from __future__ import annotations
@@ -10,31 +15,31 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+#: Largest number of samples T of one execution (100 s at 1 ms); checked before allocating.
+MAX_SAMPLES = 100_000
+#: Largest number of learning iterations.
+MAX_ITERATIONS = 1000
+
 
 class Strict(BaseModel):
-    """Base of every config model: unknown keys are errors, values are frozen."""
+    """Base of every config model: unknown keys are errors, values are frozen, numbers finite."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-def _positive(values: list[float], name: str) -> list[float]:
-    bad = [v for v in values if not v > 0.0]
-    if bad:
-        raise ValueError(f"every {name} must be positive, found {bad[0]!r}")
-    return values
+Kp = Annotated[float, Field(gt=0.0, le=1e8)]
+Kd = Annotated[float, Field(gt=0.0, le=1e5)]
+Coordinate = Annotated[float, Field(ge=-1e4, le=1e4)]
+Direction = Annotated[float, Field(ge=-1e6, le=1e6)]
+Angle = Annotated[float, Field(ge=-100.0, le=100.0)]
 
 
 # --- robot --------------------------------------------------------------------------------------
 class Gains(Strict):
     """PD gains of the computed-torque loop, u = -Kp q - Kd qdot + Kp r (SPEC eq. 3)."""
 
-    kp: list[float] = Field(description="Diagonal of Kp, one per joint, 1/s^2.")
-    kd: list[float] = Field(description="Diagonal of Kd, one per joint, 1/s.")
-
-    @field_validator("kp", "kd")
-    @classmethod
-    def _check_positive(cls, v: list[float]) -> list[float]:
-        return _positive(v, "gain")
+    kp: list[Kp] = Field(description="Diagonal of Kp, one per joint, 1/s^2, in (0, 1e8].")
+    kd: list[Kd] = Field(description="Diagonal of Kd, one per joint, 1/s, in (0, 1e5].")
 
 
 class Servo(Strict):
@@ -43,8 +48,9 @@ class Servo(Strict):
     rate_hz: float | None = Field(
         default=None,
         gt=0.0,
-        description="Servo rate in Hz, a whole multiple of the learning rate; default: the "
-        "learning rate (as on the paper's dSPACE).",
+        le=1e6,
+        description="Servo rate in Hz, a whole multiple of the learning rate, at most 1 MHz; "
+        "default: the learning rate (as on the paper's dSPACE).",
     )
 
 
@@ -58,7 +64,7 @@ class Uncertainty(Strict):
         "[-delta, delta].",
     )
     delta: float = Field(default=0.05, ge=0.0, lt=1.0, description="Relative size, 0.05 = 5 %.")
-    seed: int = Field(default=0, ge=0, description="Seed of the per-link draw.")
+    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="Seed of the per-link draw.")
 
 
 class RobotConfig(Strict):
@@ -75,9 +81,13 @@ class RobotConfig(Strict):
 class CircleConfig(Strict):
     """The circle to contour, in the robot base frame."""
 
-    radius_mm: float = Field(gt=0.0, description="Radius R, mm.")
-    center_mm: tuple[float, float, float] = Field(description="Centre c, mm.")
-    normal: tuple[float, float, float] = Field(description="Plane normal n (normalised on load).")
+    radius_mm: float = Field(ge=0.1, le=2000.0, description="Radius R, mm, in [0.1, 2000].")
+    center_mm: tuple[Coordinate, Coordinate, Coordinate] = Field(
+        description="Centre c, mm, each coordinate in [-1e4, 1e4]."
+    )
+    normal: tuple[Direction, Direction, Direction] = Field(
+        description="Plane normal n (normalised on load)."
+    )
 
     @field_validator("normal")
     @classmethod
@@ -90,10 +100,10 @@ class CircleConfig(Strict):
 class OrientationConfig(Strict):
     """Fixed tool orientation along the path."""
 
-    tool_axis: tuple[float, float, float] = Field(
+    tool_axis: tuple[Direction, Direction, Direction] = Field(
         default=(0.0, 0.0, -1.0), description="Desired tool axis O_d (normalised on load)."
     )
-    q6_rad: float = Field(default=0.0, description="Desired last-joint angle q6_d, rad.")
+    q6_rad: Angle = Field(default=0.0, description="Desired last-joint angle q6_d, rad.")
 
     @field_validator("tool_axis")
     @classmethod
@@ -106,21 +116,34 @@ class OrientationConfig(Strict):
 class FeedrateConfig(Strict):
     """Jerk-limited rest-to-rest feedrate along the arc length (ruckig)."""
 
-    v_max_mm_s: float = Field(gt=0.0, description="Largest feedrate, mm/s.")
-    a_max_mm_s2: float = Field(gt=0.0, description="Largest tangential acceleration, mm/s^2.")
-    j_max_mm_s3: float = Field(gt=0.0, description="Largest tangential jerk, mm/s^3.")
+    v_max_mm_s: float = Field(
+        ge=0.01, le=1e4, description="Largest feedrate, mm/s, in [0.01, 1e4]."
+    )
+    a_max_mm_s2: float = Field(
+        ge=0.01, le=1e6, description="Largest tangential acceleration, mm/s^2, in [0.01, 1e6]."
+    )
+    j_max_mm_s3: float = Field(
+        ge=0.01, le=1e8, description="Largest tangential jerk, mm/s^3, in [0.01, 1e8]."
+    )
 
 
 class IKConfig(Strict):
     """Inverse kinematics of the desired path."""
 
-    seed_rad: list[float] = Field(description="Initial guess for the first sample, one per joint.")
+    seed_rad: list[Angle] = Field(
+        description="Initial guess for the first sample, one per joint, rad, in [-100, 100]."
+    )
 
 
 class PathConfig(Strict):
     """A circular path with fixed tool orientation and an S-curve feedrate."""
 
-    sample_time_s: float = Field(gt=0.0, description="Learning sample time Ts, s.")
+    sample_time_s: float = Field(
+        ge=1e-5,
+        le=0.1,
+        description="Learning sample time Ts, s, in [1e-5, 0.1]; the path may have at most "
+        f"{MAX_SAMPLES} samples.",
+    )
     circle: CircleConfig = Field(description="The circle.")
     orientation: OrientationConfig = Field(
         default_factory=OrientationConfig, description="Tool orientation."
@@ -133,7 +156,12 @@ class PathConfig(Strict):
 class LearningBase(Strict):
     """Settings shared by every learning design."""
 
-    iterations: int = Field(default=6, ge=0, description="Learning iterations after the baseline.")
+    iterations: int = Field(
+        default=6,
+        ge=0,
+        le=MAX_ITERATIONS,
+        description=f"Learning iterations after the baseline, at most {MAX_ITERATIONS}.",
+    )
     start: Literal["rest", "continuous"] = Field(
         default="rest",
         description="rest: each execution starts at rest on the path start; continuous: where the "
@@ -145,14 +173,18 @@ class PaperDesign(LearningBase):
     """The paper's design: H+ with five components, ZOH design model, N_e truncation (F1, F2)."""
 
     design: Literal["paper"] = Field(description="Design name.")
-    n_e: int = Field(default=30, ge=1, description="Gains kept per row, N_e.")
+    n_e: int = Field(
+        default=30, ge=1, le=MAX_SAMPLES, description="Gains kept per row, N_e (at most T)."
+    )
 
 
 class RobustDesign(LearningBase):
     """R1 + R2: surrogate loop without sampling zero, tangential sixth component, N_e truncation."""
 
     design: Literal["robust"] = Field(description="Design name.")
-    n_e: int = Field(default=30, ge=1, description="Gains kept per row, N_e.")
+    n_e: int = Field(
+        default=30, ge=1, le=MAX_SAMPLES, description="Gains kept per row, N_e (at most T)."
+    )
     model: Literal["zoh", "sampled-data"] = Field(
         default="sampled-data", description="Loop whose sampling zero the surrogate removes."
     )
@@ -198,7 +230,10 @@ class SimulationConfig(Strict):
     """Numerical integration of the true robot."""
 
     substeps: int = Field(
-        default=1, ge=1, description="RK4 steps per servo tick (the torque is held over a tick)."
+        default=1,
+        ge=1,
+        le=100,
+        description="RK4 steps per servo tick (the torque is held over a tick), at most 100.",
     )
 
 
@@ -208,14 +243,21 @@ Stage = Literal["noise", "quantization", "filter"]
 class NoiseConfig(Strict):
     """Measurement noise w(t) on every joint (SPEC section 5)."""
 
-    frequencies_hz: list[float] = Field(
-        default=[55.0, 65.0], description="Frequencies of the sinusoidal components, Hz."
+    frequencies_hz: list[Annotated[float, Field(gt=0.0, le=1e6)]] = Field(
+        default=[55.0, 65.0],
+        max_length=100,
+        description="Frequencies of the sinusoidal components, Hz, in (0, 1e6].",
     )
-    amplitudes_rad: list[float] = Field(
-        default=[1e-6, 1e-6], description="Amplitude of each sinusoid, rad (one per frequency)."
+    amplitudes_rad: list[Annotated[float, Field(ge=0.0, le=0.1)]] = Field(
+        default=[1e-6, 1e-6],
+        max_length=100,
+        description="Amplitude of each sinusoid, rad (one per frequency), in [0, 0.1].",
     )
     random_rad: float = Field(
-        default=0.8e-6, ge=0.0, description="Scale of the uniform [0, 1) random part, rad."
+        default=0.8e-6,
+        ge=0.0,
+        le=0.1,
+        description="Scale of the uniform [0, 1) random part, rad, in [0, 0.1].",
     )
 
     @model_validator(mode="after")
@@ -233,14 +275,19 @@ class QuantizationConfig(Strict):
 
     bits_per_revolution: int = Field(default=17, ge=1, le=40, description="Encoder resolution.")
     gear_ratio: float = Field(
-        default=1.0, gt=0.0, description="Motor turns per joint turn (encoder on the motor)."
+        default=1.0,
+        gt=0.0,
+        le=1e4,
+        description="Motor turns per joint turn (encoder on the motor), in (0, 1e4].",
     )
 
 
 class FilterConfig(Strict):
     """Causal Butterworth low-pass filter on the encoder signals."""
 
-    cutoff_hz: float = Field(default=50.0, gt=0.0, description="Cutoff frequency, Hz.")
+    cutoff_hz: float = Field(
+        default=50.0, gt=0.0, le=1e6, description="Cutoff frequency, Hz (below Nyquist)."
+    )
     order: Literal[1, 2] = Field(default=2, description="Filter order, 1 or 2.")
 
 
@@ -273,12 +320,14 @@ class AnalysisConfig(Strict):
     local_divergence_factor: float = Field(
         default=2.0,
         gt=1.0,
+        le=1e6,
         description="A sample diverges locally when its position contour error exceeds this factor "
         "times its own best in the earlier executions (and the floor).",
     )
     floor_mm: float = Field(
         default=1e-3,
         ge=0.0,
+        le=1e3,
         description="Smallest position contour error that can count as local divergence, mm; "
         "raised to the quantization and noise floor when those are simulated.",
     )
@@ -288,10 +337,16 @@ class GuardConfig(Strict):
     """Divergence guard: a run stops with exit code 3 when any bound is crossed."""
 
     max_position_error_mm: float = Field(
-        default=20.0, gt=0.0, description="Largest position contour error allowed, mm."
+        default=20.0,
+        gt=0.0,
+        le=1e4,
+        description="Largest position contour error allowed, mm, at most 1e4.",
     )
     max_orientation_error_rad: float = Field(
-        default=0.1, gt=0.0, description="Largest orientation contour error allowed, rad."
+        default=0.1,
+        gt=0.0,
+        le=10.0,
+        description="Largest orientation contour error allowed, rad, at most 10.",
     )
 
 
@@ -305,7 +360,7 @@ class ExperimentConfig(Strict):
     description: str = Field(default="", description="What the experiment shows.")
     robot: str = Field(description="Robot TOML, relative to this file.")
     path: str = Field(description="Path TOML, relative to this file.")
-    seed: int = Field(default=0, ge=0, description="Seed of everything random.")
+    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="Seed of everything random.")
     learning: Learning = Field(description="Learning design and iterations.")
     regulator: RegulatorRef = Field(description="How Theta is chosen.")
     simulation: SimulationConfig = Field(

@@ -92,9 +92,20 @@ def _describe(error: Any) -> str:
         return "required key is missing"
     found = error.get("input")
     text = error["msg"]
+    if text.startswith("Input should be "):  # pydantic's wording -> the README's "expected …"
+        text = "expected " + text[len("Input should be ") :].rstrip(".")
     if kind in {"union_tag_invalid", "literal_error"} or not isinstance(found, dict | list):
-        return f"{text}; found {found!r}"
+        return f"{text}, found {_plain(found)}"
     return text
+
+
+def _plain(value: Any) -> str:
+    """A found value as plain text: numbers as numbers, strings quoted."""
+    if isinstance(value, bool) or value is None:
+        return repr(value)
+    if isinstance(value, int | float):
+        return f"{value:g}" if isinstance(value, float) and abs(value) >= 1e6 else repr(value)
+    return repr(value)
 
 
 def _data_path(data: Any, loc: tuple[Any, ...], missing: bool) -> tuple[Any, ...]:

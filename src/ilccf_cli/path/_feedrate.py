@@ -51,7 +51,14 @@ class Feedrate:
         return np.diff(self.a) / self.ts
 
 
-def scurve(length: float, v_max: float, a_max: float, j_max: float, ts: float) -> Feedrate:
+def scurve(
+    length: float,
+    v_max: float,
+    a_max: float,
+    j_max: float,
+    ts: float,
+    max_samples: int | None = None,
+) -> Feedrate:
     """Rest-to-rest jerk-limited profile over ``length`` metres, sampled every ``ts`` seconds.
 
     Parameters
@@ -62,6 +69,8 @@ def scurve(length: float, v_max: float, a_max: float, j_max: float, ts: float) -
         Limits on speed (m/s), acceleration (m/s^2) and jerk (m/s^3); all positive.
     ts : float
         Sample time, s.
+    max_samples : int, optional
+        Largest T allowed; checked from the profile's duration before any sample is computed.
     """
     for name, value in (("length", length), ("v_max", v_max), ("a_max", a_max), ("j_max", j_max)):
         if not value > 0.0:
@@ -72,10 +81,27 @@ def scurve(length: float, v_max: float, a_max: float, j_max: float, ts: float) -
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v_max], [a_max], [j_max]
     inp.duration_discretization = DurationDiscretization.Discrete
     trajectory = Trajectory(1)
-    result = Ruckig(1, ts).calculate(inp, trajectory)
+    try:
+        result = Ruckig(1, ts).calculate(inp, trajectory)
+    except ValueError as exc:  # ruckig's Python enum lacks some error codes ("-101 is not …")
+        raise InputError(
+            f"feedrate: ruckig found no profile for a path of {length * 1e3:g} mm with these "
+            f"limits (ruckig error {str(exc).split()[0]})"
+        ) from None
     if result not in (Result.Working, Result.Finished):
         raise InputError(f"feedrate: ruckig found no profile for these limits ({result})")
-    T = int(round(trajectory.duration / ts))
+    duration = trajectory.duration
+    if not np.isfinite(duration) or duration <= 0.0:
+        raise InputError(
+            f"feedrate: ruckig found no profile for these limits (duration {duration})"
+        )
+    if max_samples is not None and duration / ts > max_samples:
+        raise InputError(
+            f"feedrate: expected a path of at most {max_samples} samples, found "
+            f"{duration:.6g} s / {ts:g} s = {duration / ts:.4g} samples (raise the feedrate "
+            "limits or the sample time)"
+        )
+    T = int(round(duration / ts))
     s = np.empty(T + 1)
     v = np.empty(T + 1)
     a = np.empty(T + 1)

@@ -222,8 +222,11 @@ def robot_from_run(run: RunData) -> Any | None:
                 frames.append(data["tool_frame"])
     if len(urdf) != 1 or len(frames) != 1:
         return None
+    from ilccf_cli.robot._capture import c_stderr
+
     try:
-        model = pin.buildModelFromXML(urdf[0])
+        with c_stderr():  # urdfdom's own lines about a bad URDF stay off the terminal
+            model = pin.buildModelFromXML(urdf[0])
         return Robot(model, frames[0])
     except (RuntimeError, ValueError, InputError):
         return None

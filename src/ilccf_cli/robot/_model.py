@@ -14,6 +14,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ilccf_cli.errors import InputError
+from ilccf_cli.robot._capture import c_stderr
 
 FloatArray = NDArray[np.float64]
 
@@ -124,11 +125,15 @@ def load_model(urdf: Path) -> pin.Model:
     """Build a pinocchio model from a URDF file; a file that does not parse is an InputError."""
     if not urdf.is_file():
         raise InputError(f"{urdf}: URDF file not found")
-    try:
-        model = pin.buildModelFromUrdf(str(urdf))
-    except (RuntimeError, ValueError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise InputError(f"{urdf}: URDF does not parse: {first}") from None
+    with c_stderr() as said:  # urdfdom prints its own lines on fd 2: fold them into ours
+        try:
+            model = pin.buildModelFromUrdf(str(urdf))
+            failure = ""
+        except (RuntimeError, ValueError) as exc:
+            failure = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    if failure:
+        detail = f" (urdfdom: {'; '.join(said)})" if said else ""
+        raise InputError(f"{urdf}: URDF does not parse: {failure}{detail}")
     if model.nv == 0:
         raise InputError(f"{urdf}: URDF has no movable joint")
     if model.nq != model.nv:

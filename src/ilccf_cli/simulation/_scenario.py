@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli.config import LoadedExperiment, check_joint_count
+from ilccf_cli.config._models import MAX_SAMPLES
 from ilccf_cli.errors import InputError
 from ilccf_cli.path import DesiredPath, build_path, circle_from, contour_task, scurve
 from ilccf_cli.robot import Robot, load_model, perturbed_model
@@ -90,17 +91,37 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
     o = path_cfg.orientation
     task = contour_task(circle, np.array(o.tool_axis), o.q6_rad, true_robot.m)
     f = path_cfg.feedrate
-    feedrate = scurve(
-        circle.circumference, f.v_max_mm_s * 1e-3, f.a_max_mm_s2 * 1e-3, f.j_max_mm_s3 * 1e-3, ts
-    )
+    try:
+        feedrate = scurve(
+            circle.circumference,
+            f.v_max_mm_s * 1e-3,
+            f.a_max_mm_s2 * 1e-3,
+            f.j_max_mm_s3 * 1e-3,
+            ts,
+            max_samples=MAX_SAMPLES,
+        )
+    except InputError as exc:
+        where = loaded.line_of(loaded.path_file, ("feedrate", "v_max_mm_s"))
+        raise InputError(
+            f"{where}: field 'feedrate': {str(exc).removeprefix('feedrate: ')}"
+        ) from None
     try:
         path = build_path(true_robot, task, feedrate, np.array(path_cfg.ik.seed_rad))
     except InputError as exc:
         raise InputError(f"{loaded.path_file}: {exc}") from None
+    except np.linalg.LinAlgError as exc:  # numerical failure of the IK (a seed far off, say)
+        where = loaded.line_of(loaded.path_file, ("ik", "seed_rad"))
+        raise InputError(
+            f"{where}: field 'ik.seed_rad': the inverse kinematics failed numerically ({exc})"
+        ) from None
     check = np.random.default_rng(0)
     stride = max(1, path.samples // 32)
-    check_dynamics(true_robot, path.q[::stride], check)
-    check_dynamics(nominal_robot, path.q[::stride], check)
+    for robot, what in ((true_robot, "URDF"), (nominal_robot, "nominal model (uncertainty)")):
+        try:
+            check_dynamics(robot, path.q[::stride], check)
+        except InputError as exc:
+            source = loaded.urdf_file if robot is true_robot else loaded.robot_file
+            raise InputError(f"{source}: {what}: {exc}") from None
     return Scenario(
         true_robot,
         nominal_robot,

@@ -1,8 +1,6 @@
 """Storage: HDF5 run files."""
 
 from ilccf_cli.storage._claim import RunLock, check_replaceable, run_format
-from ilccf_cli.storage._verify import verify_run
-
 from ilccf_cli.storage._hdf5 import (
     DATASETS,
     FORMAT,
@@ -13,6 +11,7 @@ from ilccf_cli.storage._hdf5 import (
     check_writable,
     read_run,
 )
+from ilccf_cli.storage._verify import verify_run
 
 __all__ = [
     "DATASETS",

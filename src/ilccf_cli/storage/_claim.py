@@ -78,8 +78,9 @@ class RunLock:
             try:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             except OSError as exc:
-                raise InputError(f"{self.file}: cannot create the lock {self.path} "
-                                 f"({exc.strerror})") from None
+                raise InputError(
+                    f"{self.file}: cannot create the lock {self.path} ({exc.strerror})"
+                ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:

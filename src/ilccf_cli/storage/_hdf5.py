@@ -224,7 +224,8 @@ class RunWriter:
             self._closed = True
             return (
                 f"{self.file} was left as last flushed, with {self.count} completed "
-                "execution(s); HDF5 may have damaged it in the failed write (ilccf report checks it)"
+                "execution(s); HDF5 may have damaged it in the failed write "
+                "(ilccf report checks it)"
             )
         try:
             executions = self._h5["executions"]

@@ -75,8 +75,9 @@ def verify_run(file: Path) -> None:
             where = f"{file}: dataset 'path/q'"
             m = int(h5["path/q"].shape[1])
             if T < 1:
-                raise InputError(f"{file}: dataset 'path/time': expected at least 2 samples, "
-                                 f"found {T + 1}")
+                raise InputError(
+                    f"{file}: dataset 'path/time': expected at least 2 samples, found {T + 1}"
+                )
             where = f"{file}: attribute 'components'"
             p = len(json.loads(h5.attrs["components"])) if "components" in h5.attrs else None
             where = f"{file}: attribute 'rule_names'"
@@ -86,8 +87,9 @@ def verify_run(file: Path) -> None:
             names = [name for name in h5["executions"] if name != "_writing"]
             indices = sorted(int(name) for name in names if name.isdigit())
             if not indices:
-                raise InputError(f"{file}: group 'executions': expected at least execution 0, "
-                                 "found none")
+                raise InputError(
+                    f"{file}: group 'executions': expected at least execution 0, found none"
+                )
             if indices != list(range(len(indices))):
                 missing = sorted(set(range(max(indices) + 1)) - set(indices))
                 raise InputError(
@@ -115,8 +117,9 @@ def _verify_execution(
         try:
             value = np.asarray(group[name][()])
         except (OSError, RuntimeError, ValueError) as exc:
-            raise InputError(f"{where}: unreadable, checksum or storage damaged "
-                             f"({_first_line(exc)})") from None
+            raise InputError(
+                f"{where}: unreadable, checksum or storage damaged ({_first_line(exc)})"
+            ) from None
         expected = shapes.get(name)
         if expected is not None and (
             value.ndim != len(expected)
@@ -138,13 +141,13 @@ def _verify_execution(
     recomputed = _metric_checks(
         data["e_position"].astype(float), data["e_orientation"].astype(float)
     )
-    for key, value in recomputed.items():
+    for key, metric in recomputed.items():
         stored = group.attrs.get(key)
         if stored is None:
             raise InputError(f"{file}: execution {j}: attribute '{key}' is missing (truncated?)")
-        if not np.isclose(float(stored), value, rtol=1e-9, atol=0.0):
+        if not np.isclose(float(stored), metric, rtol=1e-9, atol=0.0):
             source = "e_position" if "position" in key else "e_orientation"
             raise InputError(
-                f"{file}: execution {j}: dataset '{source}': its {key} is {value:.6g}, the "
+                f"{file}: execution {j}: dataset '{source}': its {key} is {metric:.6g}, the "
                 f"stored attribute says {float(stored):.6g}"
             )
