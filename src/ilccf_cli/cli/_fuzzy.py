@@ -259,6 +259,11 @@ def parse_error_csv(text: str, source: str) -> NDArray[np.float64]:
                     f"{source}:{number}: column {k + 1} ({INPUT_NAMES[k]}): found {cell!r}; "
                     "expected a finite number"
                 )
+            if value < 0.0:  # the rows hold magnitudes |eps_i|: a sign is a mistake, not data
+                raise InputError(
+                    f"{source}:{number}: column {k + 1} ({INPUT_NAMES[k]}): expected a "
+                    f"magnitude |eps| >= 0, found {cell}"
+                )
             row.append(value)
         rows.append(row)
     return np.array(rows, dtype=float).reshape(-1, len(INPUT_NAMES))

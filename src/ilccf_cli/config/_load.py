@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ilccf_cli.config._models import ExperimentConfig, PathConfig, RobotConfig
 from ilccf_cli.config._toml import load_toml, locate, read_text, validate
@@ -50,16 +51,22 @@ def load_experiment(file: Path) -> LoadedExperiment:
     texts = {str(file): text}
 
     robot_file = resolve(file, config.robot)
-    robot_data, robot_text = load_toml(robot_file)
+    robot_data, robot_text = _referenced(file, text, "robot", robot_file)
     robot = validate(RobotConfig, robot_data, robot_file, robot_text)
     texts[str(robot_file)] = robot_text
 
     path_file = resolve(file, config.path)
-    path_data, path_text = load_toml(path_file)
+    path_data, path_text = _referenced(file, text, "path", path_file)
     path = validate(PathConfig, path_data, path_file, path_text)
     texts[str(path_file)] = path_text
 
     urdf_file = resolve(robot_file, robot.urdf)
+    if not urdf_file.is_file():
+        line = locate(robot_text, ("urdf",))
+        found = "a directory" if urdf_file.is_dir() else "no such file"
+        raise InputError(
+            f"{robot_file}:{line}: field 'urdf': expected a URDF file, found {found} at {urdf_file}"
+        )
     texts[str(urdf_file)] = read_text(urdf_file, "URDF file")
 
     if config.regulator.kind == "fuzzy":
@@ -70,6 +77,17 @@ def load_experiment(file: Path) -> LoadedExperiment:
                 f"{file}:{line}: field 'regulator.file': regulator file {regulator_file} not found"
             )
     return LoadedExperiment(file, config, robot_file, robot, path_file, path, urdf_file, texts)
+
+
+def _referenced(file: Path, text: str, field: str, target: Path) -> tuple[dict[str, Any], str]:
+    """Load the TOML file that field ``field`` of ``file`` names; a missing one names the field."""
+    if not target.is_file():
+        line = locate(text, (field,))
+        found = "a directory" if target.is_dir() else "no such file"
+        raise InputError(
+            f"{file}:{line}: field '{field}': expected a TOML file, found {found} at {target}"
+        )
+    return load_toml(target)
 
 
 def check_joint_count(loaded: LoadedExperiment, joints: int) -> None:

@@ -27,11 +27,11 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-Kp = Annotated[float, Field(gt=0.0, le=1e8)]
-Kd = Annotated[float, Field(gt=0.0, le=1e5)]
-Coordinate = Annotated[float, Field(ge=-1e4, le=1e4)]
-Direction = Annotated[float, Field(ge=-1e6, le=1e6)]
-Angle = Annotated[float, Field(ge=-100.0, le=100.0)]
+Kp = Annotated[float, Field(strict=True, gt=0.0, le=1e8)]
+Kd = Annotated[float, Field(strict=True, gt=0.0, le=1e5)]
+Coordinate = Annotated[float, Field(strict=True, ge=-1e4, le=1e4)]
+Direction = Annotated[float, Field(strict=True, ge=-1e6, le=1e6)]
+Angle = Annotated[float, Field(strict=True, ge=-100.0, le=100.0)]
 
 
 # --- robot --------------------------------------------------------------------------------------
@@ -46,6 +46,7 @@ class Servo(Strict):
     """The digital servo that computes the torque and holds it to its next tick."""
 
     rate_hz: float | None = Field(
+        strict=True,
         default=None,
         gt=0.0,
         le=1e6,
@@ -63,8 +64,12 @@ class Uncertainty(Strict):
         "scaled by 1 + delta; per-link: each link scaled by 1 + d_i, d_i uniform in "
         "[-delta, delta].",
     )
-    delta: float = Field(default=0.05, ge=0.0, lt=1.0, description="Relative size, 0.05 = 5 %.")
-    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="Seed of the per-link draw.")
+    delta: float = Field(
+        strict=True, default=0.05, ge=0.0, lt=1.0, description="Relative size, 0.05 = 5 %."
+    )
+    seed: int = Field(
+        strict=True, default=0, ge=0, le=2**63 - 1, description="Seed of the per-link draw."
+    )
 
 
 class RobotConfig(Strict):
@@ -81,7 +86,9 @@ class RobotConfig(Strict):
 class CircleConfig(Strict):
     """The circle to contour, in the robot base frame."""
 
-    radius_mm: float = Field(ge=0.1, le=2000.0, description="Radius R, mm, in [0.1, 2000].")
+    radius_mm: float = Field(
+        strict=True, ge=0.1, le=2000.0, description="Radius R, mm, in [0.1, 2000]."
+    )
     center_mm: tuple[Coordinate, Coordinate, Coordinate] = Field(
         description="Centre c, mm, each coordinate in [-1e4, 1e4]."
     )
@@ -117,13 +124,16 @@ class FeedrateConfig(Strict):
     """Jerk-limited rest-to-rest feedrate along the arc length (ruckig)."""
 
     v_max_mm_s: float = Field(
-        ge=0.01, le=1e4, description="Largest feedrate, mm/s, in [0.01, 1e4]."
+        strict=True, ge=0.01, le=1e4, description="Largest feedrate, mm/s, in [0.01, 1e4]."
     )
     a_max_mm_s2: float = Field(
-        ge=0.01, le=1e6, description="Largest tangential acceleration, mm/s^2, in [0.01, 1e6]."
+        strict=True,
+        ge=0.01,
+        le=1e6,
+        description="Largest tangential acceleration, mm/s^2, in [0.01, 1e6].",
     )
     j_max_mm_s3: float = Field(
-        ge=0.01, le=1e8, description="Largest tangential jerk, mm/s^3, in [0.01, 1e8]."
+        strict=True, ge=0.01, le=1e8, description="Largest tangential jerk, mm/s^3, in [0.01, 1e8]."
     )
 
 
@@ -139,6 +149,7 @@ class PathConfig(Strict):
     """A circular path with fixed tool orientation and an S-curve feedrate."""
 
     sample_time_s: float = Field(
+        strict=True,
         ge=1e-5,
         le=0.1,
         description="Learning sample time Ts, s, in [1e-5, 0.1]; the path may have at most "
@@ -157,6 +168,7 @@ class LearningBase(Strict):
     """Settings shared by every learning design."""
 
     iterations: int = Field(
+        strict=True,
         default=6,
         ge=0,
         le=MAX_ITERATIONS,
@@ -174,7 +186,11 @@ class PaperDesign(LearningBase):
 
     design: Literal["paper"] = Field(description="Design name.")
     n_e: int = Field(
-        default=30, ge=1, le=MAX_SAMPLES, description="Gains kept per row, N_e (at most T)."
+        strict=True,
+        default=30,
+        ge=1,
+        le=MAX_SAMPLES,
+        description="Gains kept per row, N_e (at most T).",
     )
 
 
@@ -183,7 +199,11 @@ class RobustDesign(LearningBase):
 
     design: Literal["robust"] = Field(description="Design name.")
     n_e: int = Field(
-        default=30, ge=1, le=MAX_SAMPLES, description="Gains kept per row, N_e (at most T)."
+        strict=True,
+        default=30,
+        ge=1,
+        le=MAX_SAMPLES,
+        description="Gains kept per row, N_e (at most T).",
     )
     model: Literal["zoh", "sampled-data"] = Field(
         default="sampled-data", description="Loop whose sampling zero the surrogate removes."
@@ -208,7 +228,7 @@ class FixedRegulatorRef(Strict):
     """A fixed convergence parameter: Theta = rho I."""
 
     kind: Literal["fixed"] = Field(description="Regulator kind.")
-    rho: float = Field(gt=0.0, lt=1.0, description="Convergence parameter rho.")
+    rho: float = Field(strict=True, gt=0.0, lt=1.0, description="Convergence parameter rho.")
 
 
 class FuzzyRegulatorRef(Strict):
@@ -230,6 +250,7 @@ class SimulationConfig(Strict):
     """Numerical integration of the true robot."""
 
     substeps: int = Field(
+        strict=True,
         default=1,
         ge=1,
         le=100,
@@ -243,17 +264,18 @@ Stage = Literal["noise", "quantization", "filter"]
 class NoiseConfig(Strict):
     """Measurement noise w(t) on every joint (SPEC section 5)."""
 
-    frequencies_hz: list[Annotated[float, Field(gt=0.0, le=1e6)]] = Field(
+    frequencies_hz: list[Annotated[float, Field(strict=True, gt=0.0, le=1e6)]] = Field(
         default=[55.0, 65.0],
         max_length=100,
         description="Frequencies of the sinusoidal components, Hz, in (0, 1e6].",
     )
-    amplitudes_rad: list[Annotated[float, Field(ge=0.0, le=0.1)]] = Field(
+    amplitudes_rad: list[Annotated[float, Field(strict=True, ge=0.0, le=0.1)]] = Field(
         default=[1e-6, 1e-6],
         max_length=100,
         description="Amplitude of each sinusoid, rad (one per frequency), in [0, 0.1].",
     )
     random_rad: float = Field(
+        strict=True,
         default=0.8e-6,
         ge=0.0,
         le=0.1,
@@ -273,8 +295,11 @@ class NoiseConfig(Strict):
 class QuantizationConfig(Strict):
     """Encoder quantization."""
 
-    bits_per_revolution: int = Field(default=17, ge=1, le=40, description="Encoder resolution.")
+    bits_per_revolution: int = Field(
+        strict=True, default=17, ge=1, le=40, description="Encoder resolution."
+    )
     gear_ratio: float = Field(
+        strict=True,
         default=1.0,
         gt=0.0,
         le=1e4,
@@ -286,7 +311,11 @@ class FilterConfig(Strict):
     """Causal Butterworth low-pass filter on the encoder signals."""
 
     cutoff_hz: float = Field(
-        default=50.0, gt=0.0, le=1e6, description="Cutoff frequency, Hz (below Nyquist)."
+        strict=True,
+        default=50.0,
+        gt=0.0,
+        le=1e6,
+        description="Cutoff frequency, Hz (below Nyquist).",
     )
     order: Literal[1, 2] = Field(default=2, description="Filter order, 1 or 2.")
 
@@ -318,6 +347,7 @@ class AnalysisConfig(Strict):
     """How executions are judged after the fact (no effect on the run itself)."""
 
     local_divergence_factor: float = Field(
+        strict=True,
         default=2.0,
         gt=1.0,
         le=1e6,
@@ -325,6 +355,7 @@ class AnalysisConfig(Strict):
         "times its own best in the earlier executions (and the floor).",
     )
     floor_mm: float = Field(
+        strict=True,
         default=1e-3,
         ge=0.0,
         le=1e3,
@@ -337,12 +368,14 @@ class GuardConfig(Strict):
     """Divergence guard: a run stops with exit code 3 when any bound is crossed."""
 
     max_position_error_mm: float = Field(
+        strict=True,
         default=20.0,
         gt=0.0,
         le=1e4,
         description="Largest position contour error allowed, mm, at most 1e4.",
     )
     max_orientation_error_rad: float = Field(
+        strict=True,
         default=0.1,
         gt=0.0,
         le=10.0,
@@ -360,7 +393,9 @@ class ExperimentConfig(Strict):
     description: str = Field(default="", description="What the experiment shows.")
     robot: str = Field(description="Robot TOML, relative to this file.")
     path: str = Field(description="Path TOML, relative to this file.")
-    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="Seed of everything random.")
+    seed: int = Field(
+        strict=True, default=0, ge=0, le=2**63 - 1, description="Seed of everything random."
+    )
     learning: Learning = Field(description="Learning design and iterations.")
     regulator: RegulatorRef = Field(description="How Theta is chosen.")
     simulation: SimulationConfig = Field(

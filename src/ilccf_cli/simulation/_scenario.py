@@ -66,7 +66,8 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
     try:
         true_robot = Robot(model, robot_cfg.tool_frame)
     except InputError as exc:
-        raise InputError(f"{loaded.urdf_file}: {exc}") from None
+        where = loaded.line_of(loaded.robot_file, ("tool_frame",))
+        raise InputError(f"{where}: field 'tool_frame': {exc} ({loaded.urdf_file})") from None
     check_joint_count(loaded, true_robot.m)
     u = robot_cfg.uncertainty
     if u.rule == "none":
@@ -108,6 +109,9 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
     try:
         path = build_path(true_robot, task, feedrate, np.array(path_cfg.ik.seed_rad))
     except InputError as exc:
+        if "path sample 0 " in str(exc):  # the first sample is solved from the seed
+            where = loaded.line_of(loaded.path_file, ("ik", "seed_rad"))
+            raise InputError(f"{where}: field 'ik.seed_rad': {exc}") from None
         raise InputError(f"{loaded.path_file}: {exc}") from None
     except np.linalg.LinAlgError as exc:  # numerical failure of the IK (a seed far off, say)
         where = loaded.line_of(loaded.path_file, ("ik", "seed_rad"))
