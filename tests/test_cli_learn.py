@@ -242,22 +242,28 @@ def test_output_option_with_several_experiments_is_refused(tmp_path: Path) -> No
     assert result.exit_code == 2 and "--output names one file but 2 experiments" in result.output
 
 
-def test_a_run_failing_before_its_first_execution_keeps_the_earlier_file(tmp_path: Path) -> None:
+def test_a_run_failing_before_its_first_execution_keeps_the_earlier_file(
+    tmp_path: Path, monkeypatch
+) -> None:
+    import ilccf_cli.cli._run as cli_run
+    from ilccf_cli.errors import DivergenceError
+
     out = tmp_path / "case1.h5"
     code, output = learn("case1_fixed_rho025", out)
     assert code == 0, output
     before = out.read_bytes()
-    configs = tmp_path / "configs"
-    shutil.copytree(CONFIGS, configs)
-    robot = configs / "robots/ra610.toml"
-    robot.write_text(robot.read_text().replace("kp = [185.0,", "kp = [5e7,"))  # the servo blows up
+
+    def blow_up(*args, **kwargs):  # the plant leaves its limits in the baseline execution
+        raise DivergenceError("execution 0: joint_1 left its limits at sample 3")
+
+    monkeypatch.setattr(cli_run, "run", blow_up)
     result = runner.invoke(
         app,
-        ["learn", str(configs / "experiments/case1_fixed_rho025.toml"), "-o", str(out), "--force"],
+        ["learn", str(EXPERIMENTS / "case1_fixed_rho025.toml"), "-o", str(out), "--force"],
     )
     assert result.exit_code == 3 and "no file written" in result.output
     assert out.read_bytes() == before
-    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".part")] == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["case1.h5"]  # no .part, no .lock
 
 
 def test_output_onto_a_fifo_is_refused(tmp_path: Path) -> None:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ilccf_cli.config import LoadedExperiment, resolve
 from ilccf_cli.config._fuzzy import load_regulator
 from ilccf_cli.errors import InputError
@@ -117,9 +119,32 @@ def check_run_size(prepared: Prepared, executions: int) -> None:
         )
 
 
+def _check_servo(loaded: LoadedExperiment, scenario: Scenario) -> None:
+    """Refuse gains for which the digital servo is unstable (the run would diverge at once).
+
+    Per joint and servo tick h, computed torque makes the loop a double integrator under a held
+    acceleration u = -kp q - kd q': x(k+1) = [[1 - kp h²/2, h - kd h²/2], [-kp h, 1 - kd h]] x(k).
+    `validate` and `learn` then agree (before, kp = 1e300 gave exit 2 from one and 3 from the
+    other).
+    """
+    h = scenario.ts / scenario.servo_ticks
+    for i, (kp, kd) in enumerate(zip(scenario.kp, scenario.kd, strict=True)):
+        A = np.array([[1 - kp * h * h / 2, h - kd * h * h / 2], [-kp * h, 1 - kd * h]])
+        radius = float(np.max(np.abs(np.linalg.eigvals(A))))
+        if not radius < 1.0:
+            where = loaded.line_of(loaded.robot_file, ("gains", "kp"))
+            name = scenario.true_robot.joint_names[i]
+            raise InputError(
+                f"{where}: field 'gains': expected gains for which the digital servo of {name} "
+                f"is stable at {1 / h:g} Hz, found kp = {kp:g}, kd = {kd:g} (pole radius "
+                f"{radius:.4g})"
+            )
+
+
 def prepare(loaded: LoadedExperiment) -> Prepared:
     """Build robots, path, design, regulator and measurement floor; InputError if any fails."""
     scenario = build_scenario(loaded)
+    _check_servo(loaded, scenario)
     _check_n_e(loaded, scenario)
     _check_filter(loaded, scenario)
     regulator, from_baseline = _regulator(loaded)

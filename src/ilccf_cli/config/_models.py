@@ -27,8 +27,8 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-Kp = Annotated[float, Field(strict=True, gt=0.0, le=1e8)]
-Kd = Annotated[float, Field(strict=True, gt=0.0, le=1e5)]
+Kp = Annotated[float, Field(strict=True, ge=1e-3, le=1e8)]
+Kd = Annotated[float, Field(strict=True, ge=1e-6, le=1e5)]
 Coordinate = Annotated[float, Field(strict=True, ge=-1e4, le=1e4)]
 Direction = Annotated[float, Field(strict=True, ge=-1e6, le=1e6)]
 Angle = Annotated[float, Field(strict=True, ge=-100.0, le=100.0)]
@@ -38,8 +38,8 @@ Angle = Annotated[float, Field(strict=True, ge=-100.0, le=100.0)]
 class Gains(Strict):
     """PD gains of the computed-torque loop, u = -Kp q - Kd qdot + Kp r (SPEC eq. 3)."""
 
-    kp: list[Kp] = Field(description="Diagonal of Kp, one per joint, 1/s^2, in (0, 1e8].")
-    kd: list[Kd] = Field(description="Diagonal of Kd, one per joint, 1/s, in (0, 1e5].")
+    kp: list[Kp] = Field(description="Diagonal of Kp, one per joint, 1/s^2, in [1e-3, 1e8].")
+    kd: list[Kd] = Field(description="Diagonal of Kd, one per joint, 1/s, in [1e-6, 1e5].")
 
 
 class Servo(Strict):
