@@ -1,6 +1,6 @@
 """No silent loss of runs: overwrite policy, one writer per file, disk full, damaged files refused.
 
-A short experiment (Case 1 at a 2 ms sample time, two iterations, under a second) is run
+A short experiment (Case 1 at a 2 ms sample time (servo at 1 kHz), two iterations, under a second) is run
 in-process through the CLI; the concurrent-writer and real-disk-full cases run subprocesses.
 """
 
@@ -34,8 +34,15 @@ def short_experiment(folder: Path, iterations: int = 2) -> Path:
         .read_text()
         .replace("sample_time_s = 0.001", "sample_time_s = 0.002")
     )
+    robot = folder / "robot.toml"  # the servo stays at 1 kHz (joint 6 is unstable at 500 Hz)
+    robot.write_text(
+        (CONFIGS / "robots/ra610.toml")
+        .read_text()
+        .replace('urdf = "ra610.urdf"', f'urdf = "{CONFIGS}/robots/ra610.urdf"')
+        .replace("[servo]\n", "[servo]\nrate_hz = 1000.0\n")
+    )
     text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
-    text = text.replace('"../robots/', f'"{CONFIGS}/robots/')
+    text = text.replace('"../robots/ra610.toml"', f'"{robot}"')
     text = text.replace('"../paths/circle_r20.toml"', f'"{path}"')
     text = text.replace("iterations = 6", f"iterations = {iterations}")
     exp = folder / "short.toml"

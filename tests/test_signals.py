@@ -1,10 +1,10 @@
 """Real SIGINT and SIGTERM sent to `ilccf learn` subprocesses at seeded random moments.
 
-Each trial starts a short learning run (T = 896, eight iterations, about 2 s in all with start-up)
+Each trial starts a short learning run (T = 896, eight iterations, about 3 s in all with start-up)
 and sends one signal, or two in quick succession, at a random moment from start-up to the end.
 Claims checked for every trial:
 
-- one signal: exit 128 + signal number (or 0 if the run had already ended), one `error:` line on
+- one signal: exit 128 + signal number (whenever the process was still alive), one `error:` line on
   standard error, no traceback, no "Exception ignored"; the file, if any, is a readable run with
   status `interrupted` (or `complete`), executions 0..n-1 with their metrics, no `_writing` group,
   no `.part` or `.lock` file left;
@@ -36,15 +36,22 @@ ENTRY = "from ilccf_cli._entry import main; main()"
 
 
 def short_experiment(folder: Path) -> Path:
-    """Case 1 at a 2 ms sample time with eight iterations (about 1 s of running)."""
+    """Case 1 at a 2 ms sample time (servo at 1 kHz), eight iterations (about 1 s of running)."""
     path = folder / "path.toml"
     path.write_text(
         (CONFIGS / "paths/circle_r20.toml")
         .read_text()
         .replace("sample_time_s = 0.001", "sample_time_s = 0.002")
     )
+    robot = folder / "robot.toml"  # the servo stays at 1 kHz (joint 6 is unstable at 500 Hz)
+    robot.write_text(
+        (CONFIGS / "robots/ra610.toml")
+        .read_text()
+        .replace('urdf = "ra610.urdf"', f'urdf = "{CONFIGS}/robots/ra610.urdf"')
+        .replace("[servo]\n", "[servo]\nrate_hz = 1000.0\n")
+    )
     text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
-    text = text.replace('"../robots/', f'"{CONFIGS}/robots/')
+    text = text.replace('"../robots/ra610.toml"', f'"{robot}"')
     text = text.replace('"../paths/circle_r20.toml"', f'"{path}"')
     text = text.replace("iterations = 6", "iterations = 8")
     exp = folder / "short.toml"
@@ -107,10 +114,11 @@ def check_stderr(stderr: str) -> None:
 def test_one_signal_stops_the_run_at_a_safe_point(tmp_path: Path, number: int) -> None:
     rng = random.Random(1000 + number)
     signum = rng.choice([signal.SIGINT, signal.SIGTERM])
-    result = trial(tmp_path, [rng.uniform(0.05, 1.6)], [signum])
+    result = trial(tmp_path, [rng.uniform(0.15, 2.4)], [signum])
     status = check_file(result["out"], one_signal=True)  # type: ignore[arg-type]
-    if result["sent"] == 0 or (result["code"] == 0 and status == "complete"):
+    if result["sent"] == 0:
         pytest.skip("the run ended before the signal")  # not counted as a signal sent
+    # The process was alive when the signal was sent: whatever it was doing, the signal counts.
     assert result["code"] == 128 + signum, result
     check_stderr(str(result["stderr"]))
     assert status in {None, "interrupted", "complete"}
@@ -122,7 +130,7 @@ def test_a_second_signal_stops_at_once_and_leaves_a_readable_file(
     tmp_path: Path, number: int
 ) -> None:
     rng = random.Random(2000 + number)
-    first = rng.uniform(0.8, 1.5)  # mostly while executions are being written
+    first = rng.uniform(1.0, 2.2)  # mostly while executions are being written
     result = trial(tmp_path, [first, first + rng.uniform(0.0, 0.02)], [signal.SIGINT] * 2)
     if result["sent"] < 2:
         pytest.skip("the run ended before the second signal")
