@@ -1,7 +1,8 @@
 """No silent loss of runs: overwrite policy, one writer per file, disk full, damaged files refused.
 
-A short experiment (Case 1 at a 2 ms sample time (servo at 1 kHz), two iterations, under a second) is run
-in-process through the CLI; the concurrent-writer and real-disk-full cases run subprocesses.
+A short experiment (Case 1 at a 2 ms sample time with the servo at 1 kHz, two iterations, about a
+second) is run in-process through the CLI; the concurrent-writer and real-disk-full cases run
+subprocesses.
 """
 
 from __future__ import annotations

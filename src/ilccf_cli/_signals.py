@@ -45,6 +45,7 @@ class Interrupts:
         self.count = 0
         self._deferred = 0
         self._hard_stop: Callable[[], str] | None = None
+        self._cleanups: list[Callable[[], None]] = []
 
     def install(self) -> None:
         """Take over SIGINT and SIGTERM (main thread only; elsewhere Python's defaults stay)."""
@@ -84,6 +85,10 @@ class Interrupts:
 
     def stop_now(self, signum: int) -> None:
         """Leave at once: run the registered hook, print one line, exit 128 + signum."""
+        try:  # a third signal must not interrupt this (it would print a second line)
+            signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+        except (AttributeError, OSError, ValueError):
+            pass
         name = signal.Signals(signum).name
         again = " again" if self.count > 1 else ""
         detail = ""
@@ -92,6 +97,11 @@ class Interrupts:
                 detail = self._hard_stop()
             except BaseException as exc:  # noqa: BLE001 - nothing may stop the exit now
                 detail = f"the run file could not be closed ({exc})"
+        for cleanup in self._cleanups:
+            try:
+                cleanup()
+            except BaseException:  # noqa: BLE001, S110 - nothing may stop the exit now
+                pass
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
@@ -108,6 +118,19 @@ class Interrupts:
         """Raise :class:`Interrupted` if a signal has arrived (call at safe points)."""
         if self.signum is not None:
             raise Interrupted(self.signum)
+
+    def hook(self, hard_stop: Callable[[], str]) -> None:
+        """Serve a second signal with ``hard_stop`` until the enclosing :meth:`deferred` ends."""
+        self._hard_stop = hard_stop
+
+    @contextmanager
+    def cleanup(self, action: Callable[[], None]) -> Iterator[None]:
+        """Within the block, a stop at once also runs ``action`` (removing a lock file, say)."""
+        self._cleanups.append(action)
+        try:
+            yield
+        finally:
+            self._cleanups.remove(action)
 
     @contextmanager
     def deferred(self, hard_stop: Callable[[], str] | None = None) -> Iterator[None]:

@@ -148,12 +148,11 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
     console.print(f"[bold]{config.name}[/] → {output}")
     INTERRUPTS.check()
     writer = RunWriter(output, attrs, path_group)  # cleans up after itself if it fails
+    # A signal waits for the next safe point (INTERRUPTS.check); a second one stops at once and
+    # leaves the file readable, also while it is being closed below.
+    INTERRUPTS.hook(writer.abandon)
     try:
-        # A signal waits for the next safe point (INTERRUPTS.check); a second one stops at once.
-        with (
-            INTERRUPTS.deferred(writer.abandon),
-            Progress(*columns, console=console, transient=False) as progress,
-        ):
+        with Progress(*columns, console=console, transient=False) as progress:
             tasks = [
                 progress.add_task(
                     "baseline   " if j == 0 else f"iteration {j}",
@@ -262,10 +261,12 @@ def _run_all(
     with ExitStack() as stack:
         # One writer per run file: a second `learn` of the same output fails here, at once.
         for out in outputs:
-            stack.callback(RunLock(out).acquire().release)
+            lock = RunLock(out).acquire()
+            stack.callback(lock.release)
+            stack.enter_context(INTERRUPTS.cleanup(lock.release))  # also on a stop at once
             # Again: another run of this name may have ended meanwhile.
             check_replaceable(out, force, FORMAT, locked_by_us=True)
-        with INTERRUPTS.deferred(lambda: "every run finished before it is complete"):
+        with INTERRUPTS.deferred(lambda: "the runs that ended before are complete"):
             for item, out in zip(prepared, outputs, strict=True):
                 config = item.loaded.config
                 executions = count if count is not None else config.learning.iterations + 1
