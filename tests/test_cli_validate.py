@@ -73,7 +73,8 @@ def test_wrong_type_names_the_value_found(configs: Path) -> None:
 def test_missing_file_is_named(configs: Path) -> None:
     edit(configs / CASE1, '"../robots/ra610.toml"', '"../robots/nope.toml"')
     code, out = run_validate(configs)
-    assert code == 2 and "nope.toml: TOML file not found" in out, out
+    assert code == 2 and "field 'robot': expected a TOML file, found no such file" in out, out
+    assert "nope.toml" in out
 
 
 def test_urdf_that_does_not_parse(configs: Path) -> None:
@@ -99,7 +100,8 @@ def test_non_positive_gain(configs: Path) -> None:
     edit(configs / "robots/ra610.toml", "kd = [1.0,", "kd = [-1.0,")
     code, out = run_validate(configs)
     assert code == 2
-    assert "field 'gains.kd.0'" in out and "expected greater than 0, found -1.0" in out, out
+    assert "field 'gains.kd.0'" in out and "expected greater than or equal to" in out, out
+    assert "found -1.0" in out
 
 
 def test_non_positive_radius(configs: Path) -> None:

@@ -179,7 +179,7 @@ def parse_rows(stdout: str) -> np.ndarray:
 @pytest.mark.parametrize("config", [ILCCFI, ILCCFU])
 def test_eval_output_parses_back_to_the_regulator_values(tmp_path: Path, config: str) -> None:
     rng = np.random.default_rng(11)
-    eps = rng.uniform(-1.2, 1.2, (25, 5)) * UNIVERSES
+    eps = rng.uniform(0.0, 1.2, (25, 5)) * UNIVERSES  # magnitudes: a negative one is refused
     csv = tmp_path / "eps.csv"
     csv.write_text(
         "eps_p1,eps_p2,eps_o1,eps_o2,eps_q6\n"

@@ -82,12 +82,14 @@ def write_synthetic(file: Path, regulator: str = "fuzzy-independent", local: boo
             flags = np.zeros(T, dtype=bool)
             flags[: LOCAL.get(j, 0)] = True
             datasets["local_divergence"] = flags
-        # Deliberately wrong stored metrics: the report must recompute them from the signals.
+        # The stored metrics must agree with the signals: the report recomputes and compares them
+        # (a run whose stored metrics differ is refused, tests/test_run_files.py).
+        e_ori = datasets["e_orientation"]
         metrics = {
-            "rms_position_mm": 99.0,
-            "max_position_mm": 99.0,
-            "rms_orientation_rad": 99.0,
-            "max_orientation_rad": 99.0,
+            "rms_position_mm": float(np.sqrt(np.mean(e_pos**2))),
+            "max_position_mm": float(np.max(e_pos)),
+            "rms_orientation_rad": float(np.sqrt(np.mean(e_ori**2))),
+            "max_orientation_rad": float(np.max(e_ori)),
         }
         writer.add(j, datasets, {"index": j, "kind": "learning" if j else "baseline", **metrics})
     writer.finish("complete")

@@ -395,7 +395,7 @@ def read_run(file: Path) -> StoredRun:
                 )
     except (OSError, RuntimeError, KeyError, ValueError) as exc:
         first = " ".join(str(exc).split()).split(" (")[0][:160] or type(exc).__name__
-        raise InputError(f"{file}: not a readable HDF5 run file ({first})") from None
+        raise InputError(f"{file}: not a readable HDF5 file ({first})") from None
     return StoredRun(file, attrs, executions)
 
 

@@ -23,8 +23,8 @@ import numpy as np
 
 from ilccf_cli.errors import InputError
 
-#: Datasets every execution must have.
-REQUIRED = ("time", "r", "y", "q", "e_position", "e_orientation")
+#: Datasets every execution must have (what a report reads); the others are checked if present.
+REQUIRED = ("e_position", "e_orientation")
 #: Datasets that are boolean masks (no finiteness to check).
 _MASKS = ("local_divergence", "fallback")
 
@@ -111,7 +111,7 @@ def _verify_execution(
     data: dict[str, Any] = {}
     missing = [name for name in REQUIRED if name not in group]
     if missing:
-        raise InputError(f"{file}: execution {j}: dataset '{missing[0]}' is missing (truncated?)")
+        raise InputError(f"{file}: execution {j} has no dataset '{missing[0]}' (truncated?)")
     for name in group:
         where = f"{file}: execution {j}: dataset '{name}'"
         try:
