@@ -33,6 +33,11 @@ def load_toml(path: Path) -> tuple[dict[str, Any], str]:
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"^(.*) \(at line (\d+), column (\d+)\)$", str(exc))
+        if m:  # FILE:LINE: like every other message
+            raise InputError(
+                f"{path}:{m.group(2)}: invalid TOML at column {m.group(3)}: {m.group(1)}"
+            ) from None
         raise InputError(f"{path}: invalid TOML: {exc}") from None
 
 
@@ -94,6 +99,17 @@ def _describe(error: Any) -> str:
     text = error["msg"]
     if text.startswith("Input should be "):  # pydantic's wording -> the README's "expected …"
         text = "expected " + text[len("Input should be ") :].rstrip(".")
+    text = text.removeprefix("Value error, ")
+    if kind == "union_tag_invalid":
+        m = re.match(
+            r"Input tag (.*) found using '(.*)' does not match any of the expected "
+            r"tags: (.*)$",
+            text,
+        )
+        if m:
+            return f"expected one of {m.group(3)}, found {m.group(1)}"
+        if isinstance(found, dict):
+            return text
     if kind in {"union_tag_invalid", "literal_error"} or not isinstance(found, dict | list):
         return f"{text}, found {_plain(found)}"
     return text
@@ -142,6 +158,12 @@ def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
             first = {**first, "type": "missing", "loc": (*first["loc"], tag)}
             clean = (*clean, tag)
             field = ".".join(str(k) for k in clean)
+        if first["type"] == "union_tag_invalid":
+            # A tag with a wrong value: point at the tag key (e.g. learning.design).
+            tag = first.get("ctx", {}).get("discriminator", "").strip("'")
+            if tag:
+                clean = (*clean, tag)
+                field = ".".join(str(k) for k in clean)
         if first["type"] == "missing":
             # The key is not in the file: point at its table's header, if the table is there.
             line = locate_table(text, tuple(str(k) for k in clean[:-1] if isinstance(k, str)))

@@ -367,6 +367,8 @@ class StoredRun:
 
 def read_run(file: Path) -> StoredRun:
     """Open a run file and read its attributes; a file that is not a run is an InputError."""
+    if file.is_dir():
+        raise InputError(f"{file}: expected a run file, found a directory")
     if not file.is_file():
         raise InputError(f"{file}: run file not found")
     try:
