@@ -164,7 +164,7 @@ def test_disk_full_keeps_the_completed_executions_with_status_failed(
 
     def full_at_the_third(self: RunWriter, nbytes: int) -> None:
         calls["n"] += 1
-        if calls["n"] == 3:
+        if calls["n"] == 4:  # the header, executions 0 and 1, then execution 2
             raise OSError(errno.ENOSPC, "No space left on device", "(not written)")
         real(self, nbytes)
 

@@ -106,8 +106,16 @@ class RunWriter:
         self._busy = False  # inside an HDF5 call: a signal handler must not touch the file
         self._closed = False
         self._tmp = file.with_name(f".{file.name}.{os.getpid()}.part")
+        header = sum(np.asarray(v).nbytes for v in path_group.values() if hasattr(v, "nbytes"))
+        header += sum(len(str(v)) for v in attrs.values())
         try:
             file.parent.mkdir(parents=True, exist_ok=True)
+            self._check_space(header)  # HDF5 must not run out of room (see SPACE_MARGIN)
+        except OSError as exc:
+            raise StorageError(
+                f"{file}: cannot write the run file ({_reason(exc)}); no file written"
+            ) from None
+        try:
             self._h5 = h5py.File(self._tmp, "w")
         except OSError as exc:
             raise InputError(
@@ -118,7 +126,9 @@ class RunWriter:
             self._write_header(attrs, path_group)
         except OSError as exc:
             self.discard()
-            raise StorageError(f"{file}: cannot write the run file ({_reason(exc)})") from None
+            raise StorageError(
+                f"{file}: cannot write the run file ({_reason(exc)}); no file written"
+            ) from None
         except BaseException:
             self.discard()
             raise
@@ -323,9 +333,9 @@ def _dataset(group: h5py.Group, name: str, data: Any) -> h5py.Dataset:
 def _reason(exc: OSError) -> str:
     """The cause of an OSError in a few words (h5py puts the C library's message in the text)."""
     text = str(exc.strerror or exc)
-    if exc.errno == errno.ENOSPC and not text.startswith("No space left on device:"):
-        return "No space left on device"
-    if "No space left" in text or "errno = 28" in text:
+    if text.startswith("No space left on device:"):  # our own check, with the sizes
+        return text
+    if exc.errno == errno.ENOSPC or "No space left" in text or "errno = 28" in text:
         return "No space left on device"
     return " ".join(text.split("(")[0].split())[:200] or "I/O error"
 
