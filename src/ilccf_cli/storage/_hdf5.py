@@ -124,8 +124,10 @@ class RunWriter:
         try:
             self._busy = True
             self._write_header(attrs, path_group)
-        except OSError as exc:
-            self.discard()
+        except OSError as exc:  # inside HDF5: do not close a file it failed to write
+            _FAILED.append(self._h5)
+            self._closed = True
+            self._tmp.unlink(missing_ok=True)
             raise StorageError(
                 f"{file}: cannot write the run file ({_reason(exc)}); no file written"
             ) from None
