@@ -133,7 +133,7 @@ def test_a_held_lock_makes_a_second_writer_fail_at_once(made, tmp_path: Path) ->
 
 
 def test_two_concurrent_learn_processes_one_writes_the_other_fails(made, tmp_path: Path) -> None:
-    exp = short_experiment(tmp_path, iterations=8)
+    exp = short_experiment(tmp_path, iterations=25)  # long enough for the second to start
     out = tmp_path / "run.h5"
     cmd = [sys.executable, "-c", ENTRY, "learn", str(exp), "-o", str(out)]
     first = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -147,7 +147,7 @@ def test_two_concurrent_learn_processes_one_writes_the_other_fails(made, tmp_pat
     assert second.returncode == 2
     assert f"another ilccf process (pid {first.pid})" in one_error_line(second.stderr)
     run = read_run(out)
-    assert run.attrs["status"] == "complete" and len(run.executions) == 9
+    assert run.attrs["status"] == "complete" and len(run.executions) == 26
     assert not lock.exists()
 
 
