@@ -143,6 +143,18 @@ def _check_servo(loaded: LoadedExperiment, scenario: Scenario) -> None:
 
 def prepare(loaded: LoadedExperiment) -> Prepared:
     """Build robots, path, design, regulator and measurement floor; InputError if any fails."""
+    try:
+        return _prepare(loaded)
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as exc:
+        # A numerical failure that no bound caught (an SVD that does not converge, say): one line
+        # naming the experiment rather than a traceback.
+        raise InputError(
+            f"{loaded.file}: the experiment cannot be prepared: numerical failure "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _prepare(loaded: LoadedExperiment) -> Prepared:
     scenario = build_scenario(loaded)
     _check_servo(loaded, scenario)
     _check_n_e(loaded, scenario)
