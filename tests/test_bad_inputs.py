@@ -405,3 +405,33 @@ def test_bad_argument_is_one_line_exit_2_and_touches_nothing(
 def test_the_matrix_has_at_least_150_distinct_bad_inputs() -> None:
     ids = [c[0] for c in ALL] + [f"arg{n}" for n in range(ARG_COUNT)]
     assert len(set(ids)) == len(ids) >= 150
+
+
+def test_urdfdom_output_is_folded_into_the_one_line(pristine: Path, tmp_path: Path) -> None:
+    """urdfdom writes to file descriptor 2 itself: only a real process shows whether it leaks."""
+    import subprocess
+    import sys
+
+    root = tmp_path / "configs"
+    shutil.copytree(pristine, root)
+    edit(
+        root,
+        "robots/ra610.urdf",
+        ("sub", '<joint name="joint_2"', '<joint name="joint_2" type="x"'),
+    )
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from ilccf_cli._entry import main; main()",
+            "validate",
+            str(root / CASE1),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    assert "ra610.urdf: URDF does not parse" in lines[0] and "(urdfdom: " in lines[0], lines[0]
