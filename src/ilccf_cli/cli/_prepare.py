@@ -102,9 +102,80 @@ def _floor_universes(loaded: LoadedExperiment, regulator: Regulator, floor: obje
     return regulator.with_universes(factor * components)
 
 
+#: Largest memory a run may hold (every execution's signals stay in memory until the summary).
+MAX_RUN_BYTES = 4 << 30
+
+
+def _check_n_e(loaded: LoadedExperiment, scenario: Scenario) -> None:
+    n_e = getattr(loaded.config.learning, "n_e", None)
+    if n_e is not None and n_e > scenario.path.samples:
+        where = loaded.line_of(loaded.file, ("learning", "n_e"))
+        raise InputError(
+            f"{where}: field 'learning.n_e': expected at most T = {scenario.path.samples} "
+            f"(the samples of the path), found {n_e}"
+        )
+
+
+def check_run_size(prepared: Prepared, executions: int) -> None:
+    """Refuse a run whose signals would not fit in :data:`MAX_RUN_BYTES` (checked before it runs).
+
+    Per execution and sample: r, y, q, qdot, tau, tau_demand, r_next (m each), eps and theta (p
+    each), the rule firings (R), the four contour errors and two masks, in 8-byte numbers.
+    """
+    loaded, scenario = prepared.loaded, prepared.scenario
+    m = scenario.true_robot.m
+    rules = len(prepared.regulator.rule_names)
+    per_sample = 8 * (7 * m + 2 * 6 + rules + 6)  # with tau_demand
+    total = executions * (scenario.path.samples + 1) * per_sample
+    if total > MAX_RUN_BYTES:
+        where = loaded.line_of(loaded.file, ("learning", "iterations"))
+        raise InputError(
+            f"{where}: field 'learning.iterations': expected a run that fits in "
+            f"{MAX_RUN_BYTES / 2**30:g} GiB of memory, found {executions} executions x "
+            f"{scenario.path.samples} samples = about {total / 2**30:.1f} GiB (fewer "
+            "iterations, or a longer sample time)"
+        )
+
+
+def _check_servo(loaded: LoadedExperiment, scenario: Scenario) -> None:
+    """Refuse gains for which the digital servo is unstable (the run would diverge at once).
+
+    Per joint and servo tick h, computed torque makes the loop a double integrator under a held
+    acceleration u = -kp q - kd q': x(k+1) = [[1 - kp h²/2, h - kd h²/2], [-kp h, 1 - kd h]] x(k).
+    `validate` and `learn` then agree (before, kp = 1e300 gave exit 2 from one and 3 from the
+    other).
+    """
+    h = scenario.ts / scenario.servo_ticks
+    for i, (kp, kd) in enumerate(zip(scenario.kp, scenario.kd, strict=True)):
+        A = np.array([[1 - kp * h * h / 2, h - kd * h * h / 2], [-kp * h, 1 - kd * h]])
+        radius = float(np.max(np.abs(np.linalg.eigvals(A))))
+        if not radius < 1.0:
+            where = loaded.line_of(loaded.robot_file, ("gains", "kp"))
+            name = scenario.true_robot.joint_names[i]
+            raise InputError(
+                f"{where}: field 'gains': expected gains for which the digital servo of {name} "
+                f"is stable at {1 / h:g} Hz, found kp = {kp:g}, kd = {kd:g} (pole radius "
+                f"{radius:.4g})"
+            )
+
+
 def prepare(loaded: LoadedExperiment) -> Prepared:
     """Build robots, path, design, regulator and measurement floor; InputError if any fails."""
+    try:
+        return _prepare(loaded)
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError) as exc:
+        # A numerical failure that no bound caught (an SVD that does not converge, say): one line
+        # naming the experiment rather than a traceback.
+        raise InputError(
+            f"{loaded.file}: the experiment cannot be prepared: numerical failure "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _prepare(loaded: LoadedExperiment) -> Prepared:
     scenario = build_scenario(loaded)
+    _check_servo(loaded, scenario)
+    _check_n_e(loaded, scenario)
     _check_filter(loaded, scenario)
     regulator, from_baseline = _regulator(loaded)
     config = loaded.config

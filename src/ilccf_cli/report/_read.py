@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ilccf_cli.errors import InputError
 from ilccf_cli.robot import JointLimits, admissibility, limit_checks
-from ilccf_cli.storage import LIMIT_UNITS, read_run
+from ilccf_cli.storage import LIMIT_UNITS, read_run, verify_run
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -158,6 +158,7 @@ def load_run(file: Path) -> RunData:
         (a dataset is missing, unreadable or has the wrong shape). The message names the file.
     """
     stored = read_run(file)  # format, executions group, metrics attributes
+    verify_run(file)  # every dataset: checksum, shape, finite, metrics as stored
     try:
         with h5py.File(file, "r") as h5:
             path = h5["path"]
@@ -259,8 +260,11 @@ def robot_from_run(run: RunData) -> Any | None:
                 frames.append(data["tool_frame"])
     if len(urdf) != 1 or len(frames) != 1:
         return None
+    from ilccf_cli.robot._capture import c_stderr
+
     try:
-        model = pin.buildModelFromXML(urdf[0])
+        with c_stderr():  # urdfdom's own lines about a bad URDF stay off the terminal
+            model = pin.buildModelFromXML(urdf[0])
         return Robot(model, frames[0])
     except (RuntimeError, ValueError, InputError):
         return None

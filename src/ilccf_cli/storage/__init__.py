@@ -1,5 +1,6 @@
 """Storage: HDF5 run files."""
 
+from ilccf_cli.storage._claim import RunLock, check_replaceable, run_format
 from ilccf_cli.storage._hdf5 import (
     DATASETS,
     FORMAT,
@@ -12,6 +13,7 @@ from ilccf_cli.storage._hdf5 import (
     check_writable,
     read_run,
 )
+from ilccf_cli.storage._verify import verify_run
 
 __all__ = [
     "DATASETS",
@@ -19,9 +21,13 @@ __all__ = [
     "LIMIT_UNITS",
     "METRICS",
     "PATH_UNITS",
+    "RunLock",
     "RunWriter",
+    "check_replaceable",
+    "run_format",
     "check_writable",
     "StoredExecution",
     "StoredRun",
     "read_run",
+    "verify_run",
 ]

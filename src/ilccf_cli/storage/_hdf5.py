@@ -16,6 +16,7 @@ Layout (also in the README)::
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 from dataclasses import dataclass
@@ -28,9 +29,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli import __version__
-from ilccf_cli.errors import InputError
+from ilccf_cli.errors import InputError, StorageError
 
 FORMAT = "ilccf-run-1"
+#: Room kept free beyond an execution's data (metadata, the final status), bytes. HDF5 does not
+#: recover from a write that fails for want of space (h5py then crashed in 2 of 5 tries), so an
+#: execution is written only if it fits with this margin.
+SPACE_MARGIN = 1 << 20
+#: Objects of a file whose write failed: never deallocated (deallocating them crashes h5py).
+_FAILED: list[Any] = []
 
 #: name -> (unit, samples) of every per-execution dataset.
 DATASETS: dict[str, tuple[str, str]] = {
@@ -88,6 +95,10 @@ def check_writable(file: Path) -> None:
     and its nearest existing folder must let a file be created in it (tried, not assumed: root
     passes permission checks on /proc too).
     """
+    try:
+        file.resolve(strict=False)
+    except (RuntimeError, OSError):  # RuntimeError: Python 3.11's report of a symlink loop
+        raise InputError(f"{file}: is a symbolic link loop") from None
     if file.is_dir():
         raise InputError(f"{file}: expected a file name, found a directory")
     if file.exists() and not file.is_file():
@@ -129,19 +140,39 @@ class RunWriter:
             file = file.resolve()  # write the run where the link points, keep the link
         self.file = file
         self.count = 0
+        self._busy = False  # inside an HDF5 call: a signal handler must not touch the file
+        self._closed = False
         self._tmp = file.with_name(f".{file.name}.{os.getpid()}.part")
+        header = sum(np.asarray(v).nbytes for v in path_group.values() if hasattr(v, "nbytes"))
+        header += sum(len(str(v)) for v in attrs.values())
         try:
             file.parent.mkdir(parents=True, exist_ok=True)
+            self._check_space(header)  # HDF5 must not run out of room (see SPACE_MARGIN)
+        except OSError as exc:
+            raise StorageError(
+                f"{file}: cannot write the run file ({_reason(exc)}); no file written"
+            ) from None
+        try:
             self._h5 = h5py.File(self._tmp, "w")
         except OSError as exc:
             raise InputError(
                 f"{file}: cannot create the run file ({exc.strerror or exc})"
             ) from None
         try:
+            self._busy = True
             self._write_header(attrs, path_group, limits or {})
+        except OSError as exc:  # inside HDF5: do not close a file it failed to write
+            _FAILED.append(self._h5)
+            self._closed = True
+            self._tmp.unlink(missing_ok=True)
+            raise StorageError(
+                f"{file}: cannot write the run file ({_reason(exc)}); no file written"
+            ) from None
         except BaseException:
             self.discard()
             raise
+        finally:
+            self._busy = False
 
     def _write_header(
         self, attrs: dict[str, Any], path_group: dict[str, Any], limits: dict[str, NDArray[Any]]
@@ -155,15 +186,15 @@ class RunWriter:
         group = self._h5.create_group("path")
         for key, value in path_group.items():
             if isinstance(value, np.ndarray) and value.ndim >= 1 and value.dtype != object:
-                ds = group.create_dataset(key, data=value)
+                ds = _dataset(group, key, value)
                 ds.attrs["unit"] = PATH_UNITS.get(key, "")
             else:
                 group.attrs[key] = value
         if limits:
             group = self._h5.create_group("limits")
             for key, value in limits.items():
-                group.create_dataset(key, data=np.asarray(value, dtype=float))
-                group[key].attrs["unit"] = LIMIT_UNITS[key]
+                ds = _dataset(group, key, np.asarray(value, dtype=float))
+                ds.attrs["unit"] = LIMIT_UNITS[key]
         self._h5.create_group("executions")
         self._h5.flush()
 
@@ -171,15 +202,35 @@ class RunWriter:
         """Write execution ``index`` with its datasets and attributes, then flush.
 
         The group is written as ``executions/_writing`` and renamed when complete, so an
-        interruption in the middle leaves no execution without its metrics. The signals' axes
-        get HDF5 dimension scales (:meth:`_scales`).
+        interruption in the middle leaves no execution without its metrics. If the write fails
+        (disk full, I/O error), the file keeps the completed executions with status ``failed``
+        (or is removed if there are none) and :class:`~ilccf_cli.errors.StorageError` is raised.
+        The signals' axes get HDF5 dimension scales (:meth:`_scales`).
         """
+        self._busy = True
+        try:
+            self._add(index, datasets, attrs)
+        except OSError as exc:
+            # Refused before writing (no room): the file is whole and can be marked; failed inside
+            # HDF5: the library's state is not to be trusted, the file keeps its last flush.
+            refused = getattr(exc, "filename", None) == "(not written)"
+            kept = self._salvage(f"cannot write execution {index}: {_reason(exc)}", refused)
+            raise StorageError(
+                f"{self.file}: cannot write execution {index} ({_reason(exc)}); {kept}"
+            ) from None
+        finally:
+            self._busy = False
+
+    def _add(self, index: int, datasets: dict[str, NDArray[Any]], attrs: dict[str, Any]) -> None:
+        self._check_space(sum(np.asarray(data).nbytes for data in datasets.values()))
         executions = self._h5["executions"]
         if "_writing" in executions:
             del executions["_writing"]
         group = executions.create_group("_writing")
+        self._objects = [executions, group]
         for name, data in datasets.items():
-            ds = group.create_dataset(name, data=data)
+            ds = _dataset(group, name, data)
+            self._objects.append(ds)
             unit, samples = DATASETS[name]
             ds.attrs["unit"] = unit
             ds.attrs["samples"] = samples
@@ -189,12 +240,7 @@ class RunWriter:
         executions.move("_writing", str(index))
         self._h5.flush()
         if self.count == 0:
-            try:
-                os.replace(self._tmp, self.file)  # the open file goes on under its final name
-            except OSError as exc:
-                raise InputError(
-                    f"{self.file}: cannot write the run file ({exc.strerror})"
-                ) from None
+            os.replace(self._tmp, self.file)  # the open file goes on under its final name
         self.count += 1
 
     def _scales(self, group: h5py.Group) -> None:
@@ -215,10 +261,10 @@ class RunWriter:
         ):
             if values is None:
                 ds = group["time"]
-            elif isinstance(values, list):
+            elif isinstance(values, list):  # names: variable-length strings take no checksum
                 ds = group.create_dataset(name, data=np.array(values, dtype=h5py.string_dtype()))
             else:
-                ds = group.create_dataset(name, data=values)
+                ds = _dataset(group, name, values)
                 ds.attrs["unit"] = "s"
             ds.make_scale(name)
             scales[name] = ds
@@ -231,6 +277,94 @@ class RunWriter:
             if ds.ndim == 2 and axis in scales and ds.shape[1] == len(scales[axis]):
                 ds.dims[1].attach_scale(scales[axis])
 
+    def _check_space(self, nbytes: int) -> None:
+        """Raise OSError(ENOSPC) unless ``nbytes`` of data fit on the file's disk with a margin."""
+        try:
+            stat = os.statvfs(self._tmp.parent)
+        except OSError:
+            return
+        free = stat.f_bavail * stat.f_frsize
+        need = int(nbytes * 1.1) + SPACE_MARGIN
+        if free < need:
+            raise OSError(
+                errno.ENOSPC,
+                f"No space left on device: about {need / 1e6:.1f} MB needed, "
+                f"{free / 1e6:.1f} MB free",
+                "(not written)",
+            )
+
+    def _salvage(self, message: str, whole: bool) -> str:
+        """After a failed write: mark the file failed and close it if ``whole``, else leave it.
+
+        A write that failed inside HDF5 leaves the library in a state where more writes (or
+        closing) crash it, so nothing more is written. The file is then what the failed write
+        left: in tries on a full tmpfs, HDF5 had already updated the group of the executions in
+        place and the file was damaged. That is why :meth:`_check_space` refuses a write that
+        would not fit before it starts; this path remains for a disk filled by another process.
+        """
+        _FAILED.extend(getattr(self, "_objects", []))  # see _FAILED
+        self._objects = []
+        if self.count == 0:
+            if whole:
+                self.discard()
+            else:
+                _FAILED.append(self._h5)
+                self._closed = True
+                self._tmp.unlink(missing_ok=True)
+            return "no execution completed, no file written"
+        if not whole:
+            _FAILED.append(self._h5)
+            self._closed = True
+            return (
+                f"{self.file} was left as last flushed, with {self.count} completed "
+                "execution(s); HDF5 may have damaged it in the failed write "
+                "(ilccf report checks it)"
+            )
+        try:
+            executions = self._h5["executions"]
+            if "_writing" in executions:
+                del executions["_writing"]
+            self._h5.attrs["status"] = "failed"
+            self._h5.attrs["message"] = message
+            self._h5.flush()
+        except Exception:  # noqa: BLE001, S110 - the disk may refuse even this; the last flush holds
+            pass
+        self._close()
+        return f"kept {self.count} completed execution(s) in {self.file}, status 'failed'"
+
+    def _close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._h5.close()
+        except Exception:  # noqa: BLE001, S110 - what was flushed stays readable
+            pass
+
+    def abandon(self) -> str:
+        """Stop writing at once (called from a signal handler); return what the file keeps.
+
+        Outside an HDF5 call the file is closed with status ``interrupted``; inside one it is
+        left as a kill would leave it (readable, every completed execution intact, status
+        ``running``); before the first execution the temporary file is removed.
+        """
+        if self._closed:
+            return f"{self.file} as written"
+        if self.count == 0:
+            self._closed = True
+            self._tmp.unlink(missing_ok=True)
+            return "no execution completed, no file written"
+        if self._busy:
+            self._closed = True
+            return f"kept {self.count} completed execution(s) in {self.file} (status 'running')"
+        try:
+            self._h5.attrs["status"] = "interrupted"
+            self._h5.attrs["message"] = "interrupted twice: stopped at once"
+        except Exception:  # noqa: BLE001, S110
+            pass
+        self._close()
+        return f"kept {self.count} completed execution(s) in {self.file}"
+
     def set_root(self, key: str, value: Any) -> None:
         """Set a root attribute (for values known only once the run has started)."""
         self._h5.attrs[key] = value
@@ -241,18 +375,52 @@ class RunWriter:
         A run without any completed execution leaves no file (and an earlier run of the same name
         stays as it was).
         """
+        if self._closed:
+            return self.count > 0
         if not self.count:
             self.discard()
             return False
-        self._h5.attrs["status"] = status
-        self._h5.attrs["message"] = message
-        self._h5.close()
+        self._busy = True
+        try:
+            executions = self._h5["executions"]
+            if "_writing" in executions:
+                del executions["_writing"]
+            self._h5.attrs["status"] = status
+            self._h5.attrs["message"] = message
+            self._h5.flush()
+        except OSError as exc:
+            self._close()
+            raise StorageError(
+                f"{self.file}: cannot record the run's status '{status}' ({_reason(exc)}); "
+                f"its {self.count} completed execution(s) are kept"
+            ) from None
+        finally:
+            self._busy = False
+        self._close()
         return True
 
     def discard(self) -> None:
         """Close and delete the temporary file (nothing was written)."""
-        self._h5.close()
+        self._close()
         self._tmp.unlink(missing_ok=True)
+
+
+def _dataset(group: h5py.Group, name: str, data: Any) -> h5py.Dataset:
+    """A dataset with a Fletcher32 checksum (so that flipped bytes are detected on reading)."""
+    array = np.asarray(data)
+    if array.ndim == 0 or array.size == 0:
+        return group.create_dataset(name, data=array)  # a checksum needs chunks, and chunks data
+    return group.create_dataset(name, data=array, fletcher32=True)
+
+
+def _reason(exc: OSError) -> str:
+    """The cause of an OSError in a few words (h5py puts the C library's message in the text)."""
+    text = str(exc.strerror or exc)
+    if text.startswith("No space left on device:"):  # our own check, with the sizes
+        return text
+    if exc.errno == errno.ENOSPC or "No space left" in text or "errno = 28" in text:
+        return "No space left on device"
+    return " ".join(text.split("(")[0].split())[:200] or "I/O error"
 
 
 @dataclass(frozen=True)
@@ -292,6 +460,8 @@ class StoredRun:
 
 def read_run(file: Path) -> StoredRun:
     """Open a run file and read its attributes; a file that is not a run is an InputError."""
+    if file.is_dir():
+        raise InputError(f"{file}: expected a run file, found a directory")
     if not file.is_file():
         raise InputError(f"{file}: run file not found")
     try:
@@ -318,8 +488,9 @@ def read_run(file: Path) -> StoredRun:
                 executions.append(
                     StoredExecution(i, {k: _plain(v) for k, v in g.attrs.items()}, file)
                 )
-    except OSError as exc:
-        raise InputError(f"{file}: not a readable HDF5 file ({exc})") from None
+    except (OSError, RuntimeError, KeyError, ValueError) as exc:
+        first = " ".join(str(exc).split()).split(" (")[0][:160] or type(exc).__name__
+        raise InputError(f"{file}: not a readable HDF5 file ({first})") from None
     return StoredRun(file, attrs, executions)
 
 
