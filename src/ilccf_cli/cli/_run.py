@@ -14,8 +14,9 @@ from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, handle_errors, report_error
 from ilccf_cli.cli._prepare import Prepared, prepare
+from ilccf_cli.cli._set import SetOpt
 from ilccf_cli.cli._text import ranges
-from ilccf_cli.config import LoadedExperiment, load_experiment
+from ilccf_cli.config import LoadedExperiment, load_experiment, parse_overrides
 from ilccf_cli.errors import DivergenceError, InputError
 from ilccf_cli.simulation._run import Execution, run
 from ilccf_cli.storage import RunWriter, check_writable
@@ -167,6 +168,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         ),
         "universes_source": "file" if regulator and regulator.universes is not None else "none",
         "config_files": json.dumps(loaded.texts),
+        "overrides": json.dumps([o.text for o in loaded.overrides]),
         "measurement_floor_mm": floor,
         "local_divergence_floor_mm": settings.floor_mm,
     }
@@ -282,9 +284,15 @@ def _terminate(signum: int, frame: object) -> None:
 
 
 def _run_all(
-    experiments: list[Path], output: Path | None, folder: Path, learn: bool, count: int | None
+    experiments: list[Path],
+    output: Path | None,
+    folder: Path,
+    learn: bool,
+    count: int | None,
+    overrides: list[str] | None = None,
 ) -> None:
-    loaded = [load_experiment(file) for file in experiments]
+    given = parse_overrides(overrides)
+    loaded = [load_experiment(file, given) for file in experiments]
     outputs = _outputs(loaded, output, folder)
     for out in outputs:
         check_writable(out)
@@ -307,10 +315,13 @@ def _run_all(
 @app.command()
 @handle_errors
 def learn(
-    experiments: ExperimentsArg, output: OutputOpt = None, output_dir: OutputDirOpt = Path("runs")
+    experiments: ExperimentsArg,
+    output: OutputOpt = None,
+    output_dir: OutputDirOpt = Path("runs"),
+    set_: SetOpt = None,
 ) -> None:
     """Run online ILCC: a baseline execution and the configured learning iterations."""
-    _run_all(experiments, output, output_dir, learn=True, count=None)
+    _run_all(experiments, output, output_dir, learn=True, count=None, overrides=set_)
 
 
 @app.command()
@@ -322,6 +333,7 @@ def simulate(
     executions: Annotated[
         int, typer.Option("--executions", "-n", min=1, help="Executions to run, all with r = q_d.")
     ] = 1,
+    set_: SetOpt = None,
 ) -> None:
     """Run executions without learning (the baseline), as configured for the experiment."""
-    _run_all(experiments, output, output_dir, learn=False, count=executions)
+    _run_all(experiments, output, output_dir, learn=False, count=executions, overrides=set_)

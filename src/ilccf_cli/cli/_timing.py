@@ -11,7 +11,8 @@ from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, err_console, handle_errors
 from ilccf_cli.cli._prepare import prepare
-from ilccf_cli.config import load_experiment
+from ilccf_cli.cli._set import SetOpt
+from ilccf_cli.config import load_experiment, parse_overrides
 from ilccf_cli.errors import InputError
 from ilccf_cli.report import (
     PARTS,
@@ -87,13 +88,14 @@ def check_timing(
     json_output: JsonOpt = False,
     plot: PlotOpt = None,
     repeats: RepeatsOpt = 3,
+    set_: SetOpt = None,
 ) -> None:
     """Time the per-sample online work against the sample time (see ``_HELP``)."""
     if plot is not None and plot.suffix.lower() != ".png":
         raise InputError(f"--plot {plot}: expected a .png file name")
     if plot is not None:
         check_writable(plot)
-    prepared = prepare(load_experiment(experiment))
+    prepared = prepare(load_experiment(experiment, parse_overrides(set_)))
     config, scenario = prepared.loaded.config, prepared.scenario
     design, regulator = prepared.design, prepared.regulator
     say = err_console if json_output else console

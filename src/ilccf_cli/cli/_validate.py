@@ -13,7 +13,8 @@ from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, handle_errors
 from ilccf_cli.cli._prepare import prepare
-from ilccf_cli.config import ExperimentConfig, load_experiment
+from ilccf_cli.cli._set import SetOpt
+from ilccf_cli.config import ExperimentConfig, load_experiment, parse_overrides
 from ilccf_cli.learning import (
     discrete_zeros,
     natural_frequency_damping,
@@ -30,9 +31,9 @@ ExperimentArg = Annotated[
 
 @app.command()
 @handle_errors
-def validate(experiment: ExperimentArg) -> None:
+def validate(experiment: ExperimentArg, set_: SetOpt = None) -> None:
     """Load an experiment and everything it references, build the path and print a summary."""
-    loaded = load_experiment(experiment)
+    loaded = load_experiment(experiment, parse_overrides(set_))
     prepared = prepare(loaded)  # everything `learn` would check, regulator and tables included
     scenario = prepared.scenario
     robot, path = scenario.true_robot, scenario.path
@@ -47,6 +48,8 @@ def validate(experiment: ExperimentArg) -> None:
     }
 
     console.print(f"[bold]{loaded.config.name}[/]  {loaded.config.description}")
+    for o in loaded.overrides:
+        console.print(f"  set   {o.text}")
     for label, file in (
         ("robot", loaded.robot_file),
         ("URDF", loaded.urdf_file),

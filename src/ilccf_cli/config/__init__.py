@@ -2,13 +2,16 @@
 
 from ilccf_cli.config._load import LoadedExperiment, check_joint_count, load_experiment, resolve
 from ilccf_cli.config._models import ExperimentConfig, PathConfig, RobotConfig
+from ilccf_cli.config._overrides import Override, parse_overrides
 
 __all__ = [
     "ExperimentConfig",
     "LoadedExperiment",
+    "Override",
     "PathConfig",
     "RobotConfig",
     "check_joint_count",
     "load_experiment",
+    "parse_overrides",
     "resolve",
 ]

@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
+from typing import Any
 
 from ilccf_cli.config._models import ExperimentConfig, PathConfig, RobotConfig
+from ilccf_cli.config._overrides import (
+    Override,
+    Target,
+    apply_overrides,
+    effective_text,
+    renamed,
+)
 from ilccf_cli.config._toml import load_toml, locate, read_text, validate
 from ilccf_cli.errors import InputError
 
@@ -19,7 +29,10 @@ class LoadedExperiment:
     ----------
     file, robot_file, path_file, urdf_file : resolved paths.
     config, robot, path : the validated models.
-    texts : text of every file read, keyed by its path as written in the run (for reproducibility).
+    texts : text of every file read, keyed by its path as written in the run (for reproducibility);
+        for a file changed by ``--set`` overrides, its effective config.
+    overrides : the ``--set`` overrides applied, in order.
+    sources : the texts as read of the files the overrides changed (for error lines).
     """
 
     file: Path
@@ -30,10 +43,25 @@ class LoadedExperiment:
     path: PathConfig
     urdf_file: Path
     texts: dict[str, str]
+    overrides: tuple[Override, ...] = ()
+    sources: dict[str, str] = dataclass_field(default_factory=dict)
 
     def line_of(self, file: Path, loc: tuple[str, ...]) -> str:
-        """``file:line`` of the key at ``loc`` in a loaded TOML file (or just ``file``)."""
-        line = locate(self.texts.get(str(file), ""), loc)
+        """``file:line`` of the key at ``loc`` in a loaded TOML file (or just ``file``).
+
+        A key set by a ``--set`` override is named by that override instead.
+        """
+        targets: dict[Path, Target] = {
+            self.file: "experiment",
+            self.robot_file: "robot",
+            self.path_file: "path",
+        }
+        target = targets.get(file)
+        for o in reversed(self.overrides):
+            if target is not None and o.covers(target, loc):
+                return o.label
+        text = self.sources.get(str(file), self.texts.get(str(file), ""))
+        line = locate(text, loc)
         return f"{file}:{line}" if line else str(file)
 
 
@@ -43,21 +71,55 @@ def resolve(base: Path, name: str) -> Path:
     return candidate if candidate.is_absolute() else Path(os.path.normpath(base.parent / candidate))
 
 
-def load_experiment(file: Path) -> LoadedExperiment:
-    """Read and validate an experiment, its robot and path configs and the robot's URDF text."""
+def _load(
+    model: Any,
+    file: Path,
+    overrides: Sequence[Override],
+    target: Target,
+    texts: dict[str, str],
+    sources: dict[str, str],
+) -> Any:
+    """Read ``file``, apply the overrides of ``target``, validate; record the texts."""
     data, text = load_toml(file)
-    config = validate(ExperimentConfig, data, file, text)
-    texts = {str(file): text}
+    mine = [o for o in overrides if o.target == target]
+    effective = apply_overrides(data, mine, target)
+    if target == "experiment":
+        effective = renamed(effective, overrides)
+
+    def origin(loc: tuple[Any, ...]) -> str | None:
+        return next((o.label for o in reversed(mine) if o.covers(target, loc)), None)
+
+    try:
+        config = validate(model, effective, file, text, origin)
+    except InputError as exc:
+        if mine and not str(exc).startswith("--set "):
+            given = ", ".join(o.label for o in mine)
+            raise InputError(f"{exc} (with {given})") from None
+        raise
+    if effective == data:
+        texts[str(file)] = text
+    else:
+        texts[str(file)] = effective_text(str(file), effective, mine)
+        sources[str(file)] = text
+    return config
+
+
+def load_experiment(file: Path, overrides: Sequence[Override] = ()) -> LoadedExperiment:
+    """Read and validate an experiment, its robot and path configs and the robot's URDF text.
+
+    ``overrides`` (``--set``, see :mod:`ilccf_cli.config._overrides`) are applied to the data of
+    the experiment, robot and path files before each is validated.
+    """
+    texts: dict[str, str] = {}
+    sources: dict[str, str] = {}
+    config = _load(ExperimentConfig, file, overrides, "experiment", texts, sources)
+    text = sources.get(str(file), texts[str(file)])
 
     robot_file = resolve(file, config.robot)
-    robot_data, robot_text = load_toml(robot_file)
-    robot = validate(RobotConfig, robot_data, robot_file, robot_text)
-    texts[str(robot_file)] = robot_text
+    robot = _load(RobotConfig, robot_file, overrides, "robot", texts, sources)
 
     path_file = resolve(file, config.path)
-    path_data, path_text = load_toml(path_file)
-    path = validate(PathConfig, path_data, path_file, path_text)
-    texts[str(path_file)] = path_text
+    path = _load(PathConfig, path_file, overrides, "path", texts, sources)
 
     urdf_file = resolve(robot_file, robot.urdf)
     texts[str(urdf_file)] = read_text(urdf_file, "URDF file")
@@ -65,11 +127,25 @@ def load_experiment(file: Path) -> LoadedExperiment:
     if config.regulator.kind == "fuzzy":
         regulator_file = resolve(file, config.regulator.file)
         if not regulator_file.is_file():
-            line = locate(text, ("regulator", "file"))
-            raise InputError(
-                f"{file}:{line}: field 'regulator.file': regulator file {regulator_file} not found"
+            where = next(
+                (o.label for o in overrides if o.covers("experiment", ("regulator", "file"))),
+                f"{file}:{locate(text, ('regulator', 'file'))}",
             )
-    return LoadedExperiment(file, config, robot_file, robot, path_file, path, urdf_file, texts)
+            raise InputError(
+                f"{where}: field 'regulator.file': regulator file {regulator_file} not found"
+            )
+    return LoadedExperiment(
+        file,
+        config,
+        robot_file,
+        robot,
+        path_file,
+        path,
+        urdf_file,
+        texts,
+        tuple(overrides),
+        sources,
+    )
 
 
 def check_joint_count(loaded: LoadedExperiment, joints: int) -> None:

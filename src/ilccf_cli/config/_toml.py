@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import re
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -114,8 +115,18 @@ def _data_path(data: Any, loc: tuple[Any, ...], missing: bool) -> tuple[Any, ...
     return tuple(path)
 
 
-def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
-    """Validate ``data`` against ``model``; on failure raise one InputError line (first error)."""
+def validate(
+    model: type[M],
+    data: dict[str, Any],
+    path: Path,
+    text: str,
+    origin: Callable[[tuple[Any, ...]], str | None] | None = None,
+) -> M:
+    """Validate ``data`` against ``model``; on failure raise one InputError line (first error).
+
+    ``origin(loc)`` may name where the value at data location ``loc`` came from instead of
+    ``path:line`` (a ``--set`` argument); None keeps the file and line.
+    """
     try:
         return model.model_validate(data)
     except ValidationError as exc:
@@ -137,6 +148,8 @@ def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
         else:
             line = locate(text, clean)
         where = f"{path}:{line}" if line else str(path)
+        given = origin(clean) if origin is not None else None
+        where = given or where
         message = _describe(first)
         if first["type"] == "extra_forbidden":
             missing = [
