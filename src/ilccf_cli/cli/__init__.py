@@ -9,6 +9,7 @@ def _register() -> None:
         _fuzzy,  # noqa: F401
         _report,
         _run,
+        _sweep,
         _timing,
         _validate,
     )

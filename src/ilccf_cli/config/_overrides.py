@@ -193,7 +193,8 @@ def _key(key: str) -> str:
     return key if _BARE_KEY.match(key) else json.dumps(key)
 
 
-def _scalar(value: Any) -> str:
+def toml_value(value: Any) -> str:
+    """``value`` (a parsed TOML value) written as a TOML value: ``0.3``, ``"x"``, ``[1, 2]``."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -207,9 +208,9 @@ def _scalar(value: Any) -> str:
     if isinstance(value, str):
         return json.dumps(value, ensure_ascii=False)
     if isinstance(value, list | tuple):
-        return "[" + ", ".join(_scalar(v) for v in value) + "]"
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_scalar(v)}" for k, v in value.items()) + "}"
+        return "{" + ", ".join(f"{_key(k)} = {toml_value(v)}" for k, v in value.items()) + "}"
     raise TypeError(f"cannot write {type(value).__name__} as TOML")
 
 
@@ -229,7 +230,7 @@ def dump_toml(data: dict[str, Any], _prefix: tuple[str, ...] = ()) -> str:
         if isinstance(value, dict) or _is_table_array(value):
             tables.append((key, value))
         else:
-            lines.append(f"{_key(key)} = {_scalar(value)}")
+            lines.append(f"{_key(key)} = {toml_value(value)}")
     out = "\n".join(lines) + ("\n" if lines else "")
     for key, value in tables:
         path = (*_prefix, key)

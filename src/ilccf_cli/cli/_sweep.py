@@ -1,0 +1,287 @@
+"""``ilccf sweep``: run the points of a sweep file on Dask distributed into one results table.
+
+Each point runs on a worker as ``ilccf learn EXPERIMENT --set …`` would: the experiment is loaded
+with the point's overrides, prepared, and run by the same ``_run_one`` (hence the same ``run``)
+into a run file in a temporary folder, which is then summarized as ``ilccf report --json`` does.
+Running through the run file, not from the executions in memory, makes the row's metrics those
+of ``report`` by construction; writing it costs little beside the run.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from ilccf_cli.cli._app import app, console, err_console, handle_errors
+from ilccf_cli.errors import InputError
+from ilccf_cli.sweep import (
+    CSV,
+    FINAL,
+    PARQUET,
+    PointTask,
+    Sweep,
+    config_hash,
+    failed_row,
+    load_sweep,
+    metrics_row,
+    plan,
+    read_table,
+    run_sweep,
+    write_table,
+)
+
+SweepArg = Annotated[Path, typer.Argument(help="Sweep TOML (configs/sweeps/...).")]
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@contextmanager
+def _quiet() -> Iterator[None]:
+    """Silence the run's console output on a worker (the driver shows the sweep's progress)."""
+    saved = console.quiet, err_console.quiet
+    console.quiet = err_console.quiet = True
+    try:
+        yield
+    finally:
+        console.quiet, err_console.quiet = saved
+
+
+def run_point(task: PointTask) -> dict[str, Any]:
+    """Run one point on a worker and return its row (a failure is a row, not an exception)."""
+    import socket
+
+    from threadpoolctl import threadpool_limits
+
+    from ilccf_cli.cli._prepare import prepare
+    from ilccf_cli.cli._run import _run_one
+    from ilccf_cli.config import load_experiment, parse_overrides
+    from ilccf_cli.report import load_run, summarize
+    from ilccf_cli.sweep import base_row
+
+    start = time.perf_counter()
+    row: dict[str, Any] = base_row(task)
+    try:
+        with (
+            threadpool_limits(limits=1, user_api="blas"),
+            _quiet(),
+            tempfile.TemporaryDirectory(prefix="ilccf-point-") as folder,
+        ):
+            loaded = load_experiment(Path(task.experiment), parse_overrides(task.overrides))
+            prepared = prepare(loaded)  # adds the regulator files to loaded.texts
+            digest = config_hash(loaded.texts)
+            if digest != task.config_hash:
+                return failed_row(
+                    task,
+                    f"the config files on worker {socket.gethostname()} differ from those where "
+                    f"the sweep started (hash {digest}, expected {task.config_hash}): workers "
+                    "need the same files at the same paths",
+                    time.perf_counter() - start,
+                )
+            out = Path(folder) / f"{task.name}.h5"
+            executions = loaded.config.learning.iterations + 1
+            _run_one(prepared, out, learn=True, executions=executions)
+            run = load_run(out)
+            summary = summarize(run)
+            import h5py
+
+            with h5py.File(out, "r") as f:
+                floor = float(f.attrs.get("measurement_floor_mm", 0.0))
+            row |= {"status": summary.status, "message": summary.message}
+            row |= metrics_row(summary, floor)
+            if task.keep_run:
+                row["run_file"] = out.read_bytes()
+    except Exception as exc:  # a failed point is a row; the sweep goes on
+        return failed_row(task, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
+    row["wall_time_s"] = time.perf_counter() - start
+    row["worker"] = socket.gethostname()
+    row["finished_utc"] = datetime.now(UTC).isoformat(timespec="seconds")
+    return row
+
+
+def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+    """A Client on ``scheduler`` or on a new LocalCluster, and that cluster (or None)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except OSError as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+    cluster = LocalCluster(
+        n_workers=workers or _cores(),
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    return Client(cluster), cluster
+
+
+def _meta(sweep: Sweep, tasks: Sequence[PointTask]) -> dict[str, Any]:
+    spec = sweep.spec
+    return {
+        "name": spec.name,
+        "description": spec.description,
+        "kind": spec.kind,
+        "file": str(sweep.file),
+        "experiment": str(sweep.experiment),
+        "axes": list(sweep.axes),
+        "set": {k: v for k, v in spec.set.items()},
+        "points": len(tasks),
+    }
+
+
+def _first_columns(sweep: Sweep) -> list[str]:
+    params = (["draw"] if sweep.spec.kind == "monte-carlo" else []) + list(sweep.axes)
+    return ["point", *params, "name", "config_hash", "status", "message"]
+
+
+@app.command()
+@handle_errors
+def sweep(
+    sweep_file: SweepArg,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help="Address of a running Dask scheduler (tcp://host:8786). Default: a local "
+            "cluster of one single-threaded worker process per core.",
+        ),
+    ] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers", "-w", min=1, help="Workers of the local cluster (default: cores)."
+        ),
+    ] = None,
+    folder: Annotated[
+        Path | None,
+        typer.Option("--dir", "-d", help="Folder of the results (default: sweeps/<name>)."),
+    ] = None,
+    keep_runs: Annotated[
+        bool, typer.Option("--keep-runs", help="Keep every point's HDF5 run file in DIR/runs/.")
+    ] = False,
+) -> None:
+    """Run every point of a sweep file; write DIR/results.parquet and results.csv.
+
+    A rerun of the same command resumes: points whose config hash is already in the table with
+    status complete or diverged are skipped, failed ones run again.
+    """
+    loaded = load_sweep(sweep_file)
+    if scheduler is not None and workers is not None:
+        raise InputError("--workers sets the size of the local cluster; omit it with --scheduler")
+    tasks = plan(loaded, keep_runs)  # every point validated before a worker starts
+    out = folder if folder is not None else Path("sweeps") / loaded.spec.name
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--dir {out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    previous = read_table(out)
+    hashes = {t.config_hash for t in tasks}
+    stale = [r for r in previous if r.get("config_hash") not in hashes]
+    if stale:
+        console.print(
+            f"[yellow]note:[/] {len(stale)} row(s) of {out / PARQUET} are not points of this "
+            "sweep (the file changed?) and are dropped from the table"
+        )
+    (out / "sweep.toml").write_text(loaded.text, encoding="utf-8")
+    (out / "sweep.json").write_text(json.dumps(_meta(loaded, tasks), indent=2), encoding="utf-8")
+    first = _first_columns(loaded)
+    counts = {"complete": 0, "diverged": 0, "failed": 0}
+
+    columns = (
+        TextColumn("[bold]{task.description}"),
+        BarColumn(bar_width=30),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("eta"),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[counts]}"),
+    )
+
+    def counts_text() -> str:
+        return f"[red]{counts['failed']} failed[/] · [yellow]{counts['diverged']} diverged[/]"
+
+    start = time.perf_counter()
+    final = {r["config_hash"] for r in previous if r.get("status") in FINAL}
+    todo = [t for t in tasks if t.config_hash not in final]
+    client, cluster = _client(scheduler, workers) if todo else (None, None)
+    try:
+        n_workers = len(client.scheduler_info().get("workers", {})) if client else 0
+        where = scheduler or f"local cluster, {n_workers} worker process(es)"
+        console.print(f"[bold]{loaded.spec.name}[/]: {len(tasks)} point(s) on {where} → {out}")
+        with Progress(*columns, console=console, transient=False) as progress:
+            bar = progress.add_task(loaded.spec.name, total=len(tasks), counts=counts_text())
+
+            def on_start(total: int, skipped: int) -> None:
+                for row in previous:
+                    if row.get("config_hash") in hashes and row.get("status") in counts:
+                        if row["status"] != "failed":
+                            counts[row["status"]] += 1
+                progress.update(bar, completed=skipped, counts=counts_text())
+                if skipped:
+                    progress.console.print(
+                        f"resuming: {skipped} of {total} point(s) already in {out / PARQUET}"
+                    )
+
+            def on_row(row: dict[str, Any]) -> None:
+                status = str(row.get("status"))
+                counts[status] = counts.get(status, 0) + 1
+                progress.update(bar, advance=1, counts=counts_text())
+                if status == "failed":
+                    progress.console.print(
+                        f"[red]point {row['point']} failed:[/] {row.get('message', '')}"
+                    )
+
+            outcome = run_sweep(
+                client,
+                tasks,
+                run_point,
+                previous,
+                lambda rows: write_table(out, rows, first),
+                on_row,
+                on_start,
+                runs=out / "runs" if keep_runs else None,
+            )
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    elapsed = time.perf_counter() - start
+    rows = list(outcome.rows.values())
+    by_status = {s: sum(1 for r in rows if r.get("status") == s) for s in counts}
+    rate = f", {60.0 * outcome.ran / elapsed:.3g} points/minute" if outcome.ran else ""
+    console.print(
+        f"{len(rows)} point(s): {by_status['complete']} complete, {by_status['diverged']} "
+        f"diverged, {by_status['failed']} failed; ran {outcome.ran} in {elapsed:.1f} s{rate}"
+    )
+    console.print(f"wrote {out / PARQUET} and {out / CSV}")
+    if by_status["failed"]:
+        err_console.print(
+            f"error: {by_status['failed']} point(s) failed (their rows hold the messages); "
+            "rerun the same command to retry them"
+        )
+        raise typer.Exit(1)

@@ -1,0 +1,225 @@
+"""Run the points of a sweep as tasks on Dask distributed, resuming from the results table.
+
+The engine knows nothing of how a point is run: it is given a function ``run_point(task) -> row``
+(the CLI's, which loads the experiment with the point's overrides and calls the same ``run`` as
+``ilccf learn``), submits one task per point to a ``distributed.Client``, and records each row
+as it arrives. Decisions written once here:
+
+- **Identity of a point** is the content hash of its effective config (every file it reads,
+  after the overrides; the experiment's name, which carries the override suffix, included). A
+  resumed sweep skips a point whose hash already has a final row (complete or diverged); rows
+  that failed are run again. Two points with one config (a repeated Monte Carlo choice) run once
+  and share the row.
+- **The table is rewritten after every point**, atomically (see ``_table``): a killed sweep
+  keeps every finished point and never a half-written file. A sweep of n points rewrites it n
+  times, which is nothing beside a run.
+- **A failed task is a row**: an exception in a task, or a worker that died under it (Dask
+  retries a task whose worker dies, then raises ``KilledWorker``), becomes a ``failed`` row with
+  the message; the other points go on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import socket
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from ilccf_cli.config import LoadedExperiment, load_experiment, parse_overrides, resolve
+from ilccf_cli.config._fuzzy import load_regulator
+from ilccf_cli.errors import InputError
+from ilccf_cli.sweep._spec import Sweep
+from ilccf_cli.sweep._table import FINAL
+
+Row = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class PointTask:
+    """What a worker needs to run one point (small and picklable).
+
+    Attributes
+    ----------
+    index : the point's position in the sweep.
+    params : axis KEY -> value.
+    overrides : ``--set`` arguments of the point.
+    experiment : absolute path of the base experiment (workers read the same files: a shared
+        file system, or the same checkout at the same path).
+    name : the run name (experiment name + override suffix).
+    config_hash : content hash of the effective config, as computed where the sweep started.
+    keep_run : return the run file's bytes with the row.
+    """
+
+    index: int
+    params: dict[str, Any]
+    overrides: tuple[str, ...]
+    experiment: str
+    name: str
+    config_hash: str
+    keep_run: bool = False
+
+
+def config_hash(texts: dict[str, str]) -> str:
+    """Content hash (16 hex digits) of the texts of every file of an effective config.
+
+    Only the contents count, not the paths they were read from, so a sweep folder resumes when
+    the sweep is started from another directory.
+    """
+    blob = json.dumps(sorted(texts.values()), ensure_ascii=False).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def effective_texts(loaded: LoadedExperiment) -> dict[str, str]:
+    """Every file a point reads: the loaded texts and, for a fuzzy regulator, its file and tables.
+
+    The same set ``prepare`` stores in a run, without building the scenario.
+    """
+    texts = dict(loaded.texts)
+    ref = loaded.config.regulator
+    if ref.kind == "fuzzy":
+        load_regulator(resolve(loaded.file, ref.file), texts=texts)
+    return texts
+
+
+def plan(sweep: Sweep, keep_runs: bool = False) -> list[PointTask]:
+    """Load and validate every point of ``sweep`` (InputError naming the point) and hash it."""
+    experiment = sweep.experiment.resolve()
+    tasks = []
+    for point in sweep.points:
+        try:
+            loaded = load_experiment(experiment, parse_overrides(point.overrides))
+            texts = effective_texts(loaded)
+        except InputError as exc:
+            raise InputError(f"{sweep.file}: point {point.index}: {exc}") from None
+        tasks.append(
+            PointTask(
+                point.index,
+                dict(point.params),
+                point.overrides,
+                str(experiment),
+                loaded.config.name,
+                config_hash(texts),
+                keep_run=keep_runs,
+            )
+        )
+    return tasks
+
+
+def base_row(task: PointTask) -> Row:
+    """The identifying columns of a point's row."""
+    return {"point": task.index, **task.params, "name": task.name, "config_hash": task.config_hash}
+
+
+def failed_row(task: PointTask, message: str, wall_time_s: float | None = None) -> Row:
+    """The row of a point that did not produce a run."""
+    return {
+        **base_row(task),
+        "status": "failed",
+        "message": message,
+        "wall_time_s": wall_time_s,
+        "worker": socket.gethostname(),
+        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
+def _relabel(row: Row, task: PointTask) -> Row:
+    """``row`` as the row of ``task`` (same config, maybe another point)."""
+    return {**row, **base_row(task)}
+
+
+@dataclass
+class Outcome:
+    """What a sweep did: rows by point, how many ran now and how many were already done."""
+
+    rows: dict[int, Row]
+    ran: int
+    skipped: int
+
+
+def run_sweep(
+    client: Any,
+    tasks: Sequence[PointTask],
+    run_point: Callable[[PointTask], Row],
+    previous: Iterable[Row],
+    record: Callable[[Sequence[Row]], None],
+    on_row: Callable[[Row], None] = lambda row: None,
+    on_start: Callable[[int, int], None] = lambda total, skipped: None,
+    runs: Path | None = None,
+) -> Outcome:
+    """Run the tasks not already in ``previous`` on ``client``; record the table after each.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        Where the tasks run.
+    tasks : sequence of PointTask
+        The sweep's points (from :func:`plan`).
+    run_point : callable
+        Runs one task on a worker and returns its row (must be importable there).
+    previous : iterable of dict
+        Rows of the table as found (from a killed or finished earlier run of the sweep).
+    record : callable
+        Called with every row so far, in point order, after each point (writes the table).
+    on_row : callable
+        Called with each new row (progress).
+    on_start : callable
+        Called once with the number of points and of points already done.
+    runs : Path, optional
+        Folder for the run files the tasks return (``keep_run``), as <name>.h5.
+
+    Returns
+    -------
+    Outcome
+    """
+    from distributed import as_completed
+
+    done = {row["config_hash"]: row for row in previous if row.get("status") in FINAL}
+    by_hash: dict[str, list[PointTask]] = {}
+    for task in tasks:
+        by_hash.setdefault(task.config_hash, []).append(task)
+    rows: dict[int, Row] = {}
+    pending: list[PointTask] = []
+    for digest, same in by_hash.items():
+        if digest in done:
+            rows.update({t.index: _relabel(done[digest], t) for t in same})
+        else:
+            pending.append(same[0])
+    on_start(len(tasks), len(rows))
+    if rows:
+        record([rows[i] for i in sorted(rows)])
+    futures = {
+        client.submit(run_point, task, key=f"ilccf-point-{task.index}-{task.config_hash}"): task
+        for task in pending
+    }
+    for future in as_completed(futures):
+        task = futures[future]
+        try:
+            row = future.result()
+        except Exception as exc:  # the task raised, or its worker died (KilledWorker)
+            row = failed_row(task, f"{type(exc).__name__}: {exc}")
+        finally:
+            future.release()
+        blob = row.pop("run_file", None)
+        if blob is not None and runs is not None:
+            write_run_file(runs, str(row["name"]), blob)
+        for t in by_hash[task.config_hash]:
+            rows[t.index] = _relabel(row, t)
+        record([rows[i] for i in sorted(rows)])
+        on_row(row)
+    ran = sum(len(by_hash[t.config_hash]) for t in pending)
+    return Outcome(rows, ran=len(pending), skipped=len(tasks) - ran)
+
+
+def write_run_file(folder: Path, name: str, data: bytes) -> Path:
+    """Write a point's run file bytes to ``folder``/<name>.h5 (atomically)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / f"{name}.h5"
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, out)
+    return out

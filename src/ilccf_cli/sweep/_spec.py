@@ -1,0 +1,305 @@
+"""Sweep files (configs/sweeps/*.toml): a base experiment and the axes to vary, as points.
+
+A sweep file names an experiment and how its parameters vary; every point of the sweep is the
+experiment with one ``--set KEY=VALUE`` per axis (plus the sweep's common ``[set]``), so a point is
+exactly what ``ilccf learn EXPERIMENT --set …`` runs::
+
+    name = "case1_rho"
+    experiment = "../experiments/case1_fixed_rho025.toml"   # relative to this file
+    kind = "grid"                                             # grid | zip | monte-carlo
+
+    [set]                                  # overrides of every point (optional)
+    "learning.iterations" = 6
+
+    [axes]                                 # KEY = values; dotted keys quoted or as sub-tables
+    "regulator.rho" = { start = 0.1, stop = 0.9, step = 0.1 }
+    "learning.n_e" = [15, 30, 60]
+
+- ``grid``: the cartesian product of the axes, the last axis varying fastest.
+- ``zip``: the i-th value of every axis together; every axis has the same number of values.
+- ``monte-carlo``: ``draws`` points; each axis is a distribution, sampled with numpy's
+  ``default_rng(seed)`` axis after axis in the file's order (so a point's values depend only on
+  the seed, the draw and the axes before it): ``{ distribution = "seed" }`` (an integer in
+  [0, 2^31)), ``"uniform"`` / ``"loguniform"`` (``low``, ``high``), ``"normal"`` (``mean``,
+  ``std``), ``"integers"`` (``low`` to ``high`` inclusive), ``"choice"`` (``values``).
+
+Values of an axis are a list, or a range ``{ start, stop, step }`` (stop included when it is on
+the step) or ``{ start, stop, num }`` (evenly spaced, both ends included). Range values are rounded
+to 12 significant digits, so 0.1 + 2 × 0.1 is 0.3; a range of integers gives integers.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ilccf_cli.config._overrides import toml_value
+from ilccf_cli.config._toml import load_toml, locate, validate
+from ilccf_cli.errors import InputError
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Range(_Strict):
+    """Evenly spaced values: ``start`` to ``stop`` by ``step``, or ``num`` values."""
+
+    start: int | float = Field(description="First value.")
+    stop: int | float = Field(
+        description="Last value (with step: included when it is on the step)."
+    )
+    step: int | float | None = Field(default=None, gt=0, description="Spacing (or give num).")
+    num: int | None = Field(default=None, ge=1, description="Number of values (or give step).")
+
+    @model_validator(mode="after")
+    def _one_of_step_num(self) -> Range:
+        if (self.step is None) == (self.num is None):
+            raise ValueError("expected exactly one of step and num")
+        if self.stop < self.start:
+            raise ValueError(f"expected stop >= start, found {self.stop:g} < {self.start:g}")
+        return self
+
+    def values(self) -> list[Any]:
+        """The values, rounded to 12 significant digits; integers when every bound is one."""
+        if self.step is not None:
+            n = math.floor((self.stop - self.start) / self.step + 1e-9) + 1
+            raw = [self.start + i * self.step for i in range(n)]
+        else:
+            raw = [float(v) for v in np.linspace(self.start, self.stop, int(self.num or 1))]
+        out = [float(f"{v:.12g}") for v in raw]
+        bounds = (self.start, self.stop, self.step if self.step is not None else 1)
+        integers = all(isinstance(v, int) for v in bounds) and all(v.is_integer() for v in out)
+        return [int(v) for v in out] if integers else out
+
+
+AxisValues = list[Any] | Range
+
+
+class SeedDraw(_Strict):
+    """An integer seed per draw, uniform in [0, 2^31)."""
+
+    distribution: Literal["seed"] = Field(description="Distribution name.")
+
+
+class UniformDraw(_Strict):
+    """Uniform on [low, high) (loguniform: its logarithm uniform; low > 0)."""
+
+    distribution: Literal["uniform", "loguniform"] = Field(description="Distribution name.")
+    low: float = Field(description="Lower bound.")
+    high: float = Field(description="Upper bound.")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> UniformDraw:
+        if not self.high > self.low:
+            raise ValueError(f"expected high > low, found {self.high:g} <= {self.low:g}")
+        if self.distribution == "loguniform" and not self.low > 0.0:
+            raise ValueError(f"expected low > 0 for loguniform, found {self.low:g}")
+        return self
+
+
+class NormalDraw(_Strict):
+    """Normal with mean and standard deviation."""
+
+    distribution: Literal["normal"] = Field(description="Distribution name.")
+    mean: float = Field(description="Mean.")
+    std: float = Field(ge=0.0, description="Standard deviation.")
+
+
+class IntegersDraw(_Strict):
+    """An integer uniform in [low, high], both included."""
+
+    distribution: Literal["integers"] = Field(description="Distribution name.")
+    low: int = Field(description="Smallest value.")
+    high: int = Field(description="Largest value.")
+
+
+class ChoiceDraw(_Strict):
+    """One of the listed values, each equally likely."""
+
+    distribution: Literal["choice"] = Field(description="Distribution name.")
+    values: list[Any] = Field(min_length=1, description="The values.")
+
+
+Draw = Annotated[
+    SeedDraw | UniformDraw | NormalDraw | IntegersDraw | ChoiceDraw,
+    Field(discriminator="distribution"),
+]
+
+
+class _SweepBase(_Strict):
+    name: str = Field(
+        pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$",
+        description="Name of the sweep (default folder sweeps/<name>).",
+    )
+    description: str = Field(default="", description="What the sweep shows.")
+    experiment: str = Field(description="Base experiment TOML, relative to this file.")
+    set: dict[str, Any] = Field(
+        default_factory=dict, description="Overrides of every point, KEY = VALUE as for --set."
+    )
+
+
+class GridSweep(_SweepBase):
+    """Every combination of the axes' values."""
+
+    kind: Literal["grid"] = Field(description="Sweep kind.")
+    axes: dict[str, AxisValues] = Field(min_length=1, description="KEY = values (list or range).")
+
+
+class ZipSweep(_SweepBase):
+    """The i-th values of all axes together."""
+
+    kind: Literal["zip"] = Field(description="Sweep kind.")
+    axes: dict[str, AxisValues] = Field(min_length=1, description="KEY = values (list or range).")
+
+
+class MonteCarloSweep(_SweepBase):
+    """``draws`` seeded draws of the axes' distributions."""
+
+    kind: Literal["monte-carlo"] = Field(description="Sweep kind.")
+    draws: int = Field(ge=1, le=100_000, description="Number of points.")
+    seed: int = Field(default=0, ge=0, description="Seed of the draws.")
+    axes: dict[str, Draw] = Field(min_length=1, description="KEY = distribution.")
+
+
+SpecModel = GridSweep | ZipSweep | MonteCarloSweep
+KINDS: dict[str, type[GridSweep] | type[ZipSweep] | type[MonteCarloSweep]] = {
+    "grid": GridSweep,
+    "zip": ZipSweep,
+    "monte-carlo": MonteCarloSweep,
+}
+
+_LEAF_KEYS = {"start", "stop", "step", "num", "distribution", "values", "low", "high"}
+
+
+def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"regulator": {"rho": v}}`` → ``{"regulator.rho": v}``; ranges and draws are leaves."""
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict) and not (_LEAF_KEYS & set(value)):
+            out.update(_flatten(value, dotted + "."))
+        else:
+            out[dotted] = value
+    return out
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of a sweep.
+
+    Attributes
+    ----------
+    index : position in the sweep (0-based).
+    params : axis KEY -> value, in the axes' order (and ``draw`` for a Monte Carlo point).
+    overrides : the ``--set`` arguments that make the point: the sweep's ``[set]``, then one per
+        axis.
+    """
+
+    index: int
+    params: dict[str, Any]
+    overrides: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A loaded sweep file: its model, where it is, its text, and its points."""
+
+    file: Path
+    text: str
+    spec: SpecModel
+    experiment: Path
+    points: tuple[Point, ...]
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """The varied keys, in the file's order."""
+        return tuple(self.spec.axes)
+
+
+def _axis_values(key: str, values: AxisValues, file: Path) -> list[Any]:
+    if isinstance(values, Range):
+        return values.values()
+    if not values:
+        raise InputError(f"{file}: field 'axes.{key}': expected at least one value, found []")
+    return list(values)
+
+
+def _draws(key: str, draw: Any, rng: np.random.Generator, n: int) -> list[Any]:
+    if isinstance(draw, SeedDraw):
+        return [int(v) for v in rng.integers(0, 2**31, size=n)]
+    if isinstance(draw, UniformDraw):
+        if draw.distribution == "uniform":
+            return [float(v) for v in rng.uniform(draw.low, draw.high, size=n)]
+        logs = rng.uniform(math.log(draw.low), math.log(draw.high), size=n)
+        return [float(v) for v in np.exp(logs)]
+    if isinstance(draw, NormalDraw):
+        return [float(v) for v in rng.normal(draw.mean, draw.std, size=n)]
+    if isinstance(draw, IntegersDraw):
+        return [int(v) for v in rng.integers(draw.low, draw.high + 1, size=n)]
+    picks = rng.integers(0, len(draw.values), size=n)
+    return [draw.values[int(i)] for i in picks]
+
+
+def _points(spec: SpecModel, file: Path) -> list[Point]:
+    common = tuple(f"{k}={toml_value(v)}" for k, v in spec.set.items())
+
+    def point(index: int, params: dict[str, Any], axes: dict[str, Any]) -> Point:
+        mine = tuple(f"{k}={toml_value(v)}" for k, v in axes.items())
+        return Point(index, params, common + mine)
+
+    if isinstance(spec, MonteCarloSweep):
+        rng = np.random.default_rng(spec.seed)
+        columns = {key: _draws(key, d, rng, spec.draws) for key, d in spec.axes.items()}
+        out = []
+        for i in range(spec.draws):
+            values = {key: column[i] for key, column in columns.items()}
+            out.append(point(i, {"draw": i, **values}, values))
+        return out
+    columns = {key: _axis_values(key, v, file) for key, v in spec.axes.items()}
+    if isinstance(spec, ZipSweep):
+        lengths = {key: len(v) for key, v in columns.items()}
+        if len(set(lengths.values())) > 1:
+            raise InputError(
+                f"{file}: field 'axes': expected axes of one length for a zip sweep, found "
+                + ", ".join(f"{k}: {n}" for k, n in lengths.items())
+            )
+        rows = list(zip(*columns.values(), strict=True))
+    else:
+        rows = list(itertools.product(*columns.values()))
+    keys = list(columns)
+    return [
+        point(i, dict(zip(keys, row, strict=True)), dict(zip(keys, row, strict=True)))
+        for i, row in enumerate(rows)
+    ]
+
+
+def load_sweep(file: Path) -> Sweep:
+    """Read and validate a sweep file and expand its points (InputError naming file and field)."""
+    data, text = load_toml(file)
+    flat = dict(data)
+    for table in ("axes", "set"):
+        if isinstance(flat.get(table), dict):
+            flat[table] = _flatten(flat[table])
+    kind = flat.get("kind")
+    model = KINDS.get(kind) if isinstance(kind, str) else None
+    if model is None:
+        line = locate(text, ("kind",))
+        where = f"{file}:{line}" if line else str(file)
+        raise InputError(
+            f"{where}: field 'kind': expected one of {', '.join(KINDS)}, found {kind!r}"
+        )
+    spec: SpecModel = validate(model, flat, file, text)
+    experiment = Path(spec.experiment)
+    if not experiment.is_absolute():
+        experiment = file.parent / experiment
+    clash = sorted(set(spec.set) & set(spec.axes))
+    if clash:
+        raise InputError(f"{file}: field 'set.{clash[0]}': the key is also an axis")
+    return Sweep(file, text, spec, experiment, tuple(_points(spec, file)))

@@ -1,0 +1,159 @@
+"""The tidy results table of a sweep: one row per point, written as Parquet beside a CSV.
+
+A row holds the point's parameters (one column per axis, named by its KEY), ``point``, ``name``,
+``config_hash`` (of the effective config), ``status`` (complete | diverged | failed) and
+``message``, and every metric of ``ilccf report --json`` of the point's run, flattened:
+
+- ``{baseline,best,last}_{rms,max}_{position_mm,orientation_rad}`` and their ``_true`` twins;
+  ``best_iteration``, ``best_orientation_iteration``, ``last_iteration``, ``executions``;
+- ``position_reduction``, ``orientation_reduction`` (baseline RMS / best RMS);
+- ``measurement_floor_mm`` (the run's root attribute) and ``iterations_to_2x_floor``: the first
+  learning iteration whose measured RMS position error is at most twice the floor (None when
+  none is, or the floor is zero);
+- ``local_divergence_total``, ``local_divergence_at_best``, ``fallback_total``;
+- ``admissible``, ``inadmissible_executions`` (how many), and the sums over the executions of
+  ``saturated_samples``, ``velocity_samples``, ``command_outside_samples``;
+- per execution, as lists: ``rms_position_mm_per_execution`` and the other seven metrics,
+  ``admissible_per_execution``;
+- ``wall_time_s`` (load, prepare, run and summary of the point on its worker), ``worker``,
+  ``finished_utc``.
+
+Both files are written to a temporary name and renamed over the old ones, so a killed sweep never
+leaves a half-written table. The CSV writes lists as JSON.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ilccf_cli.errors import InputError
+from ilccf_cli.report import ExecutionMetrics, RunSummary
+from ilccf_cli.report._tables import METRIC_KEYS
+
+PARQUET = "results.parquet"
+CSV = "results.csv"
+
+#: statuses of rows that are results (a resumed sweep skips them); "failed" rows are run again.
+FINAL = ("complete", "diverged")
+#: columns that differ between two runs of the same point (not results).
+RUN_COLUMNS = ("wall_time_s", "worker", "finished_utc")
+
+
+def _metrics(prefix: str, m: ExecutionMetrics | None) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    d = m.as_dict() if m is not None else {}
+    for key in METRIC_KEYS:
+        out[f"{prefix}_{key}"] = d.get(key)
+        out[f"{prefix}_{key}_true"] = d.get(f"{key}_true")
+    return out
+
+
+def _sum(executions: Sequence[ExecutionMetrics], key: str) -> int | None:
+    values = [e.checks[key] for e in executions if e.checks is not None and key in e.checks]
+    return int(sum(int(v) for v in values)) if values else None
+
+
+def metrics_row(summary: RunSummary, floor_mm: float) -> dict[str, Any]:
+    """The metric columns of a row, from the summary of the point's run and its floor (mm)."""
+    executions = summary.executions
+    last = executions[-1] if executions else None
+    dicts = [e.as_dict() for e in executions]
+    row: dict[str, Any] = {"executions": len(executions)}
+    row |= _metrics("baseline", summary.baseline)
+    row |= _metrics("best", summary.best)
+    row |= _metrics("last", last)
+    row["best_iteration"] = None if summary.best is None else summary.best.index
+    orientation = summary.best_orientation
+    row["best_orientation_iteration"] = None if orientation is None else orientation.index
+    row["last_iteration"] = None if last is None else last.index
+    row["position_reduction"] = summary.position_reduction
+    row["orientation_reduction"] = summary.orientation_reduction
+    row["measurement_floor_mm"] = floor_mm
+    reached = [
+        d["index"]
+        for d in dicts
+        if d["index"] >= 1
+        and floor_mm > 0.0
+        and d["rms_position_mm"] is not None
+        and d["rms_position_mm"] <= 2.0 * floor_mm
+    ]
+    row["iterations_to_2x_floor"] = reached[0] if reached else None
+    row["local_divergence_total"] = summary.local_divergence_total
+    row["local_divergence_at_best"] = summary.local_divergence_at_best
+    row["fallback_total"] = summary.fallback_total
+    inadmissible = summary.inadmissible
+    row["admissible"] = None if inadmissible is None else not inadmissible
+    row["inadmissible_executions"] = None if inadmissible is None else len(inadmissible)
+    for key in ("saturated_samples", "velocity_samples", "command_outside_samples"):
+        row[key] = _sum(executions, key)
+    for key in METRIC_KEYS:
+        row[f"{key}_per_execution"] = [d[key] for d in dicts]
+        row[f"{key}_true_per_execution"] = [d[f"{key}_true"] for d in dicts]
+    row["admissible_per_execution"] = [e.admissible for e in executions]
+    return row
+
+
+def _cell(value: Any) -> Any:
+    if isinstance(value, list | dict):
+        return json.dumps(value)
+    return "" if value is None else value
+
+
+def _replace(path: Path, write: Any) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _columns(rows: Sequence[dict[str, Any]], first: Sequence[str]) -> list[str]:
+    columns = list(first)
+    for row in rows:
+        columns += [key for key in row if key not in columns]
+    return columns
+
+
+def write_table(folder: Path, rows: Sequence[dict[str, Any]], first: Sequence[str]) -> None:
+    """Write ``rows`` (sorted by ``point``) to ``folder``/results.parquet and results.csv.
+
+    ``first`` are the leading columns (point, parameters, …); every other key follows in the
+    order first seen. Each file is replaced atomically.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = sorted(rows, key=lambda r: r["point"])
+    columns = _columns(rows, first)
+    table = pa.Table.from_pylist([{c: r.get(c) for c in columns} for r in rows])
+    _replace(folder / PARQUET, lambda tmp: pq.write_table(table, tmp))
+
+    def write_csv(tmp: Path) -> None:
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            writer = csv.writer(f)
+            writer.writerow(columns)
+            for r in rows:
+                writer.writerow([_cell(r.get(c)) for c in columns])
+
+    _replace(folder / CSV, write_csv)
+
+
+def read_table(folder: Path) -> list[dict[str, Any]]:
+    """The rows of ``folder``/results.parquet, or [] when there is none yet."""
+    import pyarrow.parquet as pq
+
+    file = folder / PARQUET
+    if not file.exists():
+        return []
+    try:
+        return list(pq.read_table(file).to_pylist())
+    except Exception as exc:  # pyarrow raises several types for a damaged file
+        raise InputError(f"{file}: cannot read the sweep table: {exc}") from None
