@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
 from ilccf_cli.config._overrides import toml_value
 from ilccf_cli.config._toml import load_toml, locate, validate
@@ -79,7 +79,14 @@ class Range(_Strict):
         return [int(v) for v in out] if integers else out
 
 
-AxisValues = list[Any] | Range
+def _axis_kind(value: Any) -> str:
+    return "range" if isinstance(value, dict | Range) else "list"
+
+
+AxisValues = Annotated[
+    Annotated[list[Any], Tag("list")] | Annotated[Range, Tag("range")],
+    Discriminator(_axis_kind),
+]
 
 
 class SeedDraw(_Strict):

@@ -1,0 +1,266 @@
+"""Sweeps: sweep files, the results table, and `ilccf sweep` on a LocalCluster of 2 workers.
+
+The must-show claims of issue 16 are tests here: a 4-point sweep gives every point bit-identical
+metrics to `ilccf learn` with the same `--set` overrides; a sweep killed with SIGKILL resumes to
+the table of an uninterrupted run without running a finished point again; a diverging point (the
+paper's design) is a `diverged` row while the other points complete.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import pytest
+from typer.testing import CliRunner
+
+from ilccf_cli.cli import app
+from ilccf_cli.errors import InputError
+from ilccf_cli.report import load_run, summarize
+from ilccf_cli.sweep import RUN_COLUMNS, load_sweep, metrics_row, plan, read_table, write_table
+
+from .conftest import CONFIGS
+
+runner = CliRunner()
+CASE1 = CONFIGS / "experiments/case1_fixed_rho025.toml"
+PAPER = CONFIGS / "experiments/case1_paper_design.toml"
+
+TINY = f"""
+name = "tiny"
+experiment = "{CASE1}"
+kind = "grid"
+
+[set]
+learning.iterations = 1
+
+[axes]
+"regulator.rho" = [0.2, 0.4]
+learning.n_e = [20, 30]
+"""
+
+
+def write(folder: Path, name: str, text: str) -> Path:
+    file = folder / name
+    file.write_text(text)
+    return file
+
+
+def ilccf(*args: str, **kwargs: object) -> subprocess.Popen[str]:
+    """`ilccf ARGS` in a new process group (so that a test can kill it with its workers)."""
+    code = "from ilccf_cli.cli import main; main()"
+    return subprocess.Popen(
+        [sys.executable, "-c", code, *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        **kwargs,  # type: ignore[arg-type]
+    )
+
+
+def sweep(file: Path, folder: Path, *options: str) -> str:
+    proc = ilccf("sweep", str(file), "-d", str(folder), *options)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    return out
+
+
+def results(rows: list[dict]) -> list[dict]:
+    """The rows without the columns that differ between two runs of one point."""
+    return [{k: v for k, v in r.items() if k not in RUN_COLUMNS} for r in rows]
+
+
+# --- sweep files ---------------------------------------------------------------------------------
+def test_range_values_are_rounded_and_include_stop(tmp_path: Path) -> None:
+    text = TINY.replace("[0.2, 0.4]", "{ start = 0.1, stop = 0.9, step = 0.1 }")
+    text = text.replace("[20, 30]", "{ start = 10, stop = 60, step = 25 }")
+    loaded = load_sweep(write(tmp_path, "s.toml", text))
+    rho = sorted({p.params["regulator.rho"] for p in loaded.points})
+    assert rho == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+    n_e = sorted({p.params["learning.n_e"] for p in loaded.points})
+    assert n_e == [10, 35, 60] and all(isinstance(v, int) for v in n_e)
+
+
+def test_grid_is_the_product_with_the_last_axis_fastest(tmp_path: Path) -> None:
+    loaded = load_sweep(write(tmp_path, "s.toml", TINY))
+    assert [tuple(p.params.values()) for p in loaded.points] == [
+        (0.2, 20),
+        (0.2, 30),
+        (0.4, 20),
+        (0.4, 30),
+    ]
+    assert loaded.points[1].overrides == (
+        "learning.iterations=1",
+        "regulator.rho=0.2",
+        "learning.n_e=30",
+    )
+
+
+def test_zip_pairs_values_and_refuses_unequal_lengths(tmp_path: Path) -> None:
+    loaded = load_sweep(write(tmp_path, "s.toml", TINY.replace('"grid"', '"zip"')))
+    assert [tuple(p.params.values()) for p in loaded.points] == [(0.2, 20), (0.4, 30)]
+    bad = TINY.replace('"grid"', '"zip"').replace("[20, 30]", "[20, 30, 40]")
+    with pytest.raises(InputError, match=r"axes of one length .* regulator.rho: 2, "):
+        load_sweep(write(tmp_path, "b.toml", bad))
+
+
+MONTE_CARLO = f"""
+name = "mc"
+experiment = "{CASE1}"
+kind = "monte-carlo"
+draws = 5
+seed = 11
+
+[axes]
+"robot.uncertainty.seed" = {{ distribution = "seed" }}
+"regulator.rho" = {{ distribution = "uniform", low = 0.2, high = 0.4 }}
+"""
+
+
+def test_monte_carlo_draws_are_seeded(tmp_path: Path) -> None:
+    a = load_sweep(write(tmp_path, "a.toml", MONTE_CARLO)).points
+    b = load_sweep(write(tmp_path, "b.toml", MONTE_CARLO)).points
+    c = load_sweep(write(tmp_path, "c.toml", MONTE_CARLO.replace("seed = 11", "seed = 12"))).points
+    assert a == b and a != c
+    assert [p.params["draw"] for p in a] == list(range(5))
+    assert all(0.2 <= p.params["regulator.rho"] < 0.4 for p in a)
+    assert all(isinstance(p.params["robot.uncertainty.seed"], int) for p in a)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        ('kind = "grid"', 'kind = "cartesian"', r"s.toml:4: field 'kind': expected one of grid"),
+        ("[0.2, 0.4]", "{ start = 0.5, stop = 0.1, step = 0.1 }", r"expected stop >= start"),
+        ("[0.2, 0.4]", "{ start = 0.1, stop = 0.5 }", r"exactly one of step and num"),
+        ("learning.iterations = 1", '"regulator.rho" = 0.3', r"'set.regulator.rho': the key is"),
+        ('experiment = "', 'experimnt = "', r"field 'experimnt': unknown key"),
+    ],
+)
+def test_bad_sweep_file_is_one_error(tmp_path: Path, old: str, new: str, match: str) -> None:
+    with pytest.raises(InputError, match=match):
+        load_sweep(write(tmp_path, "s.toml", TINY.replace(old, new)))
+
+
+def test_bad_axis_value_names_the_point_and_the_override(tmp_path: Path) -> None:
+    file = write(tmp_path, "s.toml", TINY.replace("[0.2, 0.4]", "[0.2, 1.5]"))
+    result = runner.invoke(app, ["sweep", str(file), "-d", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    out = " ".join(result.output.split())
+    assert "s.toml: point 2: --set regulator.rho=1.5: field 'regulator.rho'" in out, out
+    assert not (tmp_path / "out").exists()  # nothing started
+
+
+def test_config_hash_is_of_the_effective_config(tmp_path: Path) -> None:
+    tasks = plan(load_sweep(write(tmp_path, "s.toml", TINY)))
+    assert len({t.config_hash for t in tasks}) == 4
+    again = plan(load_sweep(write(tmp_path, "t.toml", TINY.replace('"tiny"', '"other"'))))
+    assert [t.config_hash for t in tasks] == [t.config_hash for t in again]
+
+
+def test_table_round_trips_and_leaves_no_temporary_file(tmp_path: Path) -> None:
+    rows = [
+        {"point": 1, "x": 0.5, "status": "complete", "list": [1.0, None], "flag": None},
+        {"point": 0, "x": 0.25, "status": "diverged", "list": [2.0], "flag": True},
+    ]
+    write_table(tmp_path, rows, ["point", "x"])
+    back = read_table(tmp_path)
+    assert back == sorted(rows, key=lambda r: r["point"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.csv", "results.parquet"]
+    header = (tmp_path / "results.csv").read_text().splitlines()[0]
+    assert header.startswith("point,x,")
+
+
+# --- ilccf sweep on a LocalCluster of 2 workers --------------------------------------------------
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
+    """The 4-point sweep TINY run once, uninterrupted, on 2 workers: (sweep file, dir, output)."""
+    folder = tmp_path_factory.mktemp("tiny")
+    file = write(folder, "tiny.toml", TINY)
+    out = sweep(file, folder / "out", "--workers", "2", "--keep-runs")
+    return file, folder / "out", out
+
+
+@pytest.mark.slow
+def test_sweep_metrics_are_bit_identical_to_learn_with_the_same_overrides(
+    tiny_sweep: tuple[Path, Path, str], tmp_path: Path
+) -> None:
+    file, folder, out = tiny_sweep
+    assert "4 complete, 0 diverged, 0 failed" in " ".join(out.split())
+    rows = read_table(folder)
+    assert [r["point"] for r in rows] == [0, 1, 2, 3]
+    assert (folder / "results.csv").is_file()
+    for point, row in zip(load_sweep(file).points, rows, strict=True):
+        args = ["learn", str(CASE1), "-d", str(tmp_path)]
+        for o in point.overrides:
+            args += ["--set", o]
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0, result.output
+        run_file = tmp_path / f"{row['name']}.h5"
+        summary = summarize(load_run(run_file))
+        with h5py.File(run_file, "r") as f:
+            floor = float(f.attrs["measurement_floor_mm"])
+        expected = metrics_row(summary, floor)
+        got = {k: row[k] for k in expected}
+        assert got == expected  # exact: == on every float, list and count
+        document = json.loads(runner.invoke(app, ["report", "--json", str(run_file)]).output)
+        assert row["best_rms_position_mm"] == document["runs"][0]["best"]["rms_position_mm"]
+        assert row["status"] == "complete" and math.isfinite(row["wall_time_s"])
+        # --keep-runs: the point's own run file is kept beside the table
+        kept = summarize(load_run(folder / "runs" / run_file.name))
+        assert metrics_row(kept, floor) == expected
+
+
+@pytest.mark.slow
+def test_killed_sweep_resumes_to_the_uninterrupted_table_without_rerunning_a_point(
+    tiny_sweep: tuple[Path, Path, str], tmp_path: Path
+) -> None:
+    file, uninterrupted, _ = tiny_sweep
+    folder = tmp_path / "out"
+    proc = ilccf("sweep", str(file), "-d", str(folder), "--workers", "1")
+    deadline = time.monotonic() + 240
+    killed: list[dict] = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        killed = read_table(folder) if (folder / "results.parquet").exists() else []
+        if killed:
+            os.killpg(proc.pid, signal.SIGKILL)  # the driver, its scheduler and its workers
+            break
+        time.sleep(0.02)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL, "the sweep ended before it could be killed"
+    assert 1 <= len(killed) < 4
+    killed = read_table(folder)  # the table as the kill left it: whole, readable
+
+    out = " ".join(sweep(file, folder, "--workers", "2").split())
+    assert f"resuming: {len(killed)} of 4 point(s) already in" in out
+    assert f"ran {4 - len(killed)} in" in out
+    final = read_table(folder)
+    assert results(final) == results(read_table(uninterrupted))
+    for before in killed:  # a finished point was not run again: same worker-side timing
+        assert final[before["point"]] == before
+
+
+@pytest.mark.slow
+def test_diverging_point_is_a_row_and_the_others_complete(tmp_path: Path) -> None:
+    text = f"""
+name = "designs"
+experiment = "{PAPER}"
+kind = "grid"
+set = {{ "learning.iterations" = 1 }}
+axes = {{ "learning.design" = ["paper", "robust"] }}
+"""
+    file = write(tmp_path, "designs.toml", text)
+    out = " ".join(sweep(file, tmp_path / "out", "--workers", "2").split())
+    assert "1 complete, 1 diverged, 0 failed" in out
+    paper, robust = read_table(tmp_path / "out")
+    assert paper["status"] == "diverged" and "left its limits" in paper["message"]
+    assert paper["executions"] >= 1 and paper["best_iteration"] is None
+    assert robust["status"] == "complete" and robust["best_iteration"] == 1
+    assert robust["best_rms_position_mm"] < robust["baseline_rms_position_mm"]
