@@ -264,3 +264,63 @@ axes = {{ "learning.design" = ["paper", "robust"] }}
     assert paper["executions"] >= 1 and paper["best_iteration"] is None
     assert robust["status"] == "complete" and robust["best_iteration"] == 1
     assert robust["best_rms_position_mm"] < robust["baseline_rms_position_mm"]
+
+
+# --- ilccf report SWEEP_DIR ----------------------------------------------------------------------
+def fake_sweep(folder: Path, kind: str, axes: list[str], rows: list[dict]) -> Path:
+    """A sweep folder with a given table (no run): what `ilccf sweep` writes."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_table(folder, rows, ["point", *axes])
+    meta = {"name": "fake", "kind": kind, "axes": axes, "points": len(rows)}
+    (folder / "sweep.json").write_text(json.dumps(meta))
+    return folder
+
+
+def fake_row(point: int, best: float | None, status: str = "complete", **extra: object) -> dict:
+    per = [5.0, 2.0, best] if best is not None else [5.0]
+    return {
+        "point": point,
+        "status": status,
+        "message": "" if status == "complete" else "execution 1: guard",
+        "baseline_rms_position_mm": 5.0,
+        "best_rms_position_mm": best,
+        "last_rms_position_mm": per[-1],
+        "measurement_floor_mm": 0.01,
+        "rms_position_mm_per_execution": per,
+        "rms_position_mm_true_per_execution": [p * 1.01 for p in per],
+        **extra,
+    }
+
+
+def test_report_of_a_sweep_folder_is_sorted_by_best_rms(tmp_path: Path) -> None:
+    rows = [
+        fake_row(0, 0.9, **{"regulator.rho": 0.1}),
+        fake_row(1, None, "diverged", **{"regulator.rho": 0.5}),
+        fake_row(2, 0.3, **{"regulator.rho": 0.9}),
+    ]
+    folder = fake_sweep(tmp_path / "s", "grid", ["regulator.rho"], rows)
+    result = runner.invoke(app, ["report", str(folder), "--json"])
+    assert result.exit_code == 0, result.output
+    assert [r["point"] for r in json.loads(result.output)["rows"]] == [2, 0, 1]
+    plots = tmp_path / "plots"
+    result = runner.invoke(app, ["report", str(folder), "--plots", str(plots)])
+    assert result.exit_code == 0, result.output
+    assert "point 1: diverged: execution 1: guard" in " ".join(result.output.split())
+    assert (plots / "sweep_regulator.rho.png").stat().st_size > 10_000
+
+
+def test_report_plots_the_monte_carlo_quantile_band(tmp_path: Path) -> None:
+    rows = [
+        fake_row(i, 0.2 + 0.01 * i, draw=i, **{"robot.uncertainty.seed": 7 * i}) for i in range(9)
+    ]
+    rows.append(fake_row(9, None, "diverged", draw=9, **{"robot.uncertainty.seed": 1}))
+    folder = fake_sweep(tmp_path / "mc", "monte-carlo", ["robot.uncertainty.seed"], rows)
+    result = runner.invoke(app, ["report", str(folder), "--plots", str(tmp_path / "p")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "p" / "sweep_quantiles.png").stat().st_size > 10_000
+
+
+def test_report_refuses_a_folder_that_is_not_a_sweep(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["report", str(tmp_path)])
+    assert result.exit_code == 2
+    assert "expected a sweep folder" in " ".join(result.output.split())

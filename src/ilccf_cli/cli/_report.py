@@ -29,7 +29,10 @@ from ilccf_cli.report._figures import unique_labels
 from ilccf_cli.storage import check_writable
 
 RunsArg = Annotated[
-    list[Path], typer.Argument(help="Run file(s) written by learn or simulate.", show_default=False)
+    list[Path],
+    typer.Argument(
+        help="Run file(s) written by learn or simulate, or one sweep folder.", show_default=False
+    ),
 ]
 JsonOpt = Annotated[
     bool, typer.Option("--json", help="Print one JSON document instead of the tables.")
@@ -212,7 +215,10 @@ _HELP = (
     "Best iteration: the learning iteration (j >= 1) with the smallest RMS position contour "
     "error; the orientation columns use the iteration with the smallest RMS orientation error, "
     "as the paper does. × is the reduction factor baseline / best. Metrics are recomputed from "
-    "the stored error signals."
+    "the stored error signals.\n\n"
+    "Given one sweep folder (written by `ilccf sweep`), prints its table sorted by the best RMS "
+    "position error; --plots draws the metric against the parameter of a one-axis sweep, or the "
+    "5-50-95 % quantile band per iteration of a Monte Carlo sweep."
 )
 
 
@@ -220,6 +226,10 @@ _HELP = (
 @handle_errors
 def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) -> None:
     """Print the paper's results table for run files and draw its figures (see ``_HELP``)."""
+    if len(runs) == 1 and runs[0].is_dir():  # a folder written by `ilccf sweep`
+        from ilccf_cli.cli._sweep import sweep_report
+
+        return sweep_report(runs[0], json_output, plots)
     loaded = [load_run(file) for file in runs]  # every file checked before any output
     if plots is not None and plots.exists() and not plots.is_dir():
         raise InputError(f"--plots {plots}: exists and is not a folder")

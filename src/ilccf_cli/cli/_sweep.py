@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import tempfile
 import time
@@ -285,3 +286,104 @@ def sweep(
             "rerun the same command to retry them"
         )
         raise typer.Exit(1)
+
+
+# --- ilccf report SWEEP_DIR ---------------------------------------------------------------------
+def _fmt(value: Any, spec: str = ".4g") -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "[red]no[/]"
+    if isinstance(value, float):
+        return format(value, spec)
+    return str(value)
+
+
+def _best_key(row: dict[str, Any]) -> tuple[int, float, int]:
+    best = row.get("best_rms_position_mm")
+    return (best is None, best if best is not None else 0.0, int(row["point"]))
+
+
+def sweep_report(folder: Path, json_output: bool, plots: Path | None) -> None:
+    """Print a sweep folder's table sorted by the best RMS position error; draw its figures."""
+    from rich.table import Table
+
+    from ilccf_cli.sweep._figures import write_sweep_figures
+
+    meta_file = folder / "sweep.json"
+    if not (folder / PARQUET).is_file() or not meta_file.is_file():
+        raise InputError(
+            f"{folder}: expected a sweep folder (with {PARQUET} and sweep.json written by "
+            "ilccf sweep), or run files"
+        )
+    try:
+        meta = json.loads(meta_file.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{meta_file}: cannot read: {exc}") from None
+    rows = sorted(read_table(folder), key=_best_key)
+    params = (["draw"] if meta.get("kind") == "monte-carlo" else []) + list(meta.get("axes", []))
+    if json_output:
+        typer.echo(json.dumps({"sweep": meta, "rows": rows}, indent=2, default=str))
+    else:
+        table = Table(
+            title=f"{meta.get('name')}: {len(rows)} point(s), sorted by the best RMS position "
+            "contour error (mm)",
+            title_justify="left",
+        )
+        headers = [
+            "point",
+            *params,
+            "status",
+            "RMS base",
+            "RMS best",
+            "true",
+            "it.",
+            "×",
+            "RMS last",
+            "it. ≤2×floor",
+            "loc. div.",
+            "adm.",
+            "wall s",
+        ]
+        for i, h in enumerate(headers):
+            table.add_column(
+                h, justify="left" if i <= len(params) + 1 else "right", overflow="fold"
+            )
+        style = {"complete": "green", "diverged": "yellow", "failed": "red"}
+        for r in rows:
+            status = str(r.get("status"))
+            table.add_row(
+                str(r["point"]),
+                *(_fmt(r.get(p), ".4g") for p in params),
+                f"[{style.get(status, '')}]{status}[/]",
+                _fmt(r.get("baseline_rms_position_mm")),
+                _fmt(r.get("best_rms_position_mm")),
+                _fmt(r.get("best_rms_position_mm_true")),
+                _fmt(r.get("best_iteration")),
+                _fmt(r.get("position_reduction"), ".3g"),
+                _fmt(r.get("last_rms_position_mm")),
+                _fmt(r.get("iterations_to_2x_floor")),
+                _fmt(r.get("local_divergence_total")),
+                _fmt(r.get("admissible")),
+                _fmt(r.get("wall_time_s"), ".1f"),
+            )
+        table.caption = (
+            "RMS base / best / last: measured RMS position contour error of the baseline, the best "
+            "learning iteration (it.) and the last execution kept; true: the best iteration's "
+            "error from the simulated q; × = base / best; it. ≤2×floor: first iteration within "
+            "twice the measurement floor; loc. div.: locally diverging samples over the learning "
+            "iterations; adm.: every execution within the joint limits"
+        )
+        console.print(table)
+        for r in rows:
+            if r.get("status") != "complete":
+                console.print(f"[yellow]point {r['point']}[/]: {r.get('status')}: {r['message']}")
+    if plots is not None:
+        written = write_sweep_figures(
+            plots, str(meta.get("name")), str(meta.get("kind")), list(meta.get("axes", [])), rows
+        )
+        out = err_console if json_output else console
+        if written:
+            out.print(f"wrote {', '.join(str(p) for p in written)}")
+        else:
+            out.print("no figure for a grid of several axes (plot results.parquet yourself)")
