@@ -39,8 +39,9 @@ axes = {{ "regulator.rho" = [{rho}] }}
     return file
 
 
-def one(workers: int, points: int, iterations: int) -> tuple[float, float]:
-    """(start-up s, points per minute) on a fresh LocalCluster of ``workers`` workers."""
+def one(workers: int, points: int, iterations: int) -> tuple[float, float, float, float, float]:
+    """On a fresh LocalCluster of ``workers`` workers: start-up s, points per minute, mean wall
+    and CPU time of a point on its worker, and the share of the workers' time spent in points."""
     from distributed import Client, LocalCluster
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,10 +65,14 @@ def one(workers: int, points: int, iterations: int) -> tuple[float, float]:
                 client, tasks, run_point, [], lambda rows: write_table(folder, rows, ["point"])
             )
             elapsed = time.perf_counter() - t1
-        failed = [r for r in outcome.rows.values() if r["status"] == "failed"]
+        rows = list(outcome.rows.values())
+        failed = [r for r in rows if r["status"] == "failed"]
         if failed:
             raise SystemExit(f"{len(failed)} point(s) failed: {failed[0]['message']}")
-        return startup, 60.0 * points / elapsed
+        wall = sum(r["wall_time_s"] for r in rows)
+        cpu = sum(r["cpu_time_s"] for r in rows)
+        busy = wall / (elapsed * workers)
+        return startup, 60.0 * points / elapsed, wall / points, cpu / points, busy
 
 
 def main() -> None:
@@ -82,12 +87,14 @@ def main() -> None:
     )
     base = None
     for workers in args.workers:
-        startup, rate = one(workers, args.points, args.iterations)
+        startup, rate, wall, cpu, busy = one(workers, args.points, args.iterations)
         base = base or rate
         print(
-            f"{workers} worker(s): {rate:6.1f} points/minute ({rate / base:.2f}x), "
+            f"{workers} worker(s): {rate:6.1f} points/minute ({rate / base:.2f}x); a point "
+            f"{wall:.2f} s wall, {cpu:.2f} s CPU on its worker; workers busy {100 * busy:.0f} %; "
             f"cluster start-up {startup:.1f} s"
         )
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

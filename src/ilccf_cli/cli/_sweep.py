@@ -82,7 +82,7 @@ def run_point(task: PointTask) -> dict[str, Any]:
     from ilccf_cli.report import load_run, summarize
     from ilccf_cli.sweep import base_row
 
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     row: dict[str, Any] = base_row(task)
     try:
         with (
@@ -117,6 +117,7 @@ def run_point(task: PointTask) -> dict[str, Any]:
     except Exception as exc:  # a failed point is a row; the sweep goes on
         return failed_row(task, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
     row["wall_time_s"] = time.perf_counter() - start
+    row["cpu_time_s"] = time.process_time() - cpu
     row["worker"] = socket.gethostname()
     row["finished_utc"] = datetime.now(UTC).isoformat(timespec="seconds")
     return row
@@ -199,6 +200,8 @@ def sweep(
     if out.exists() and not out.is_dir():
         raise InputError(f"--dir {out}: exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
+    for stale_file in out.glob(".results.*.tmp"):  # left by a sweep killed while writing
+        stale_file.unlink(missing_ok=True)
     previous = read_table(out)
     hashes = {t.config_hash for t in tasks}
     stale = [r for r in previous if r.get("config_hash") not in hashes]

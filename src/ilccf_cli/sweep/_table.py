@@ -15,8 +15,9 @@ A row holds the point's parameters (one column per axis, named by its KEY), ``po
   ``saturated_samples``, ``velocity_samples``, ``command_outside_samples``;
 - per execution, as lists: ``rms_position_mm_per_execution`` and the other seven metrics,
   ``admissible_per_execution``;
-- ``wall_time_s`` (load, prepare, run and summary of the point on its worker), ``worker``,
-  ``finished_utc``.
+- ``wall_time_s`` (load, prepare, run and summary of the point on its worker), ``cpu_time_s``
+  (the worker process's CPU time over the same span: below the wall time when the worker waited
+  for a core), ``worker``, ``finished_utc``.
 
 Both files are written to a temporary name and renamed over the old ones, so a killed sweep never
 leaves a half-written table. The CSV writes lists as JSON.
@@ -41,7 +42,7 @@ CSV = "results.csv"
 #: statuses of rows that are results (a resumed sweep skips them); "failed" rows are run again.
 FINAL = ("complete", "diverged")
 #: columns that differ between two runs of the same point (not results).
-RUN_COLUMNS = ("wall_time_s", "worker", "finished_utc")
+RUN_COLUMNS = ("wall_time_s", "cpu_time_s", "worker", "finished_utc")
 
 
 def _metrics(prefix: str, m: ExecutionMetrics | None) -> dict[str, Any]:
