@@ -324,3 +324,36 @@ def test_report_refuses_a_folder_that_is_not_a_sweep(tmp_path: Path) -> None:
     result = runner.invoke(app, ["report", str(tmp_path)])
     assert result.exit_code == 2
     assert "expected a sweep folder" in " ".join(result.output.split())
+
+
+@pytest.mark.slow
+def test_sweep_runs_on_an_existing_scheduler(tmp_path: Path) -> None:
+    """--scheduler: a dask scheduler and a worker started as the README shows, on one host."""
+    info = tmp_path / "scheduler.json"
+    dask = [str(Path(sys.executable).parent / "dask")]
+    common = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
+    scheduler = subprocess.Popen(
+        [*dask, "scheduler", "--port", "0", "--no-dashboard", "--scheduler-file", str(info)],
+        **common,  # type: ignore[call-overload]
+    )
+    worker = None
+    try:
+        deadline = time.monotonic() + 60
+        while not info.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        worker = subprocess.Popen(
+            [*dask, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+            **common,  # type: ignore[call-overload]
+        )
+        text = TINY.replace("[20, 30]", "[30]")
+        file = write(tmp_path, "s.toml", text)
+        out = " ".join(sweep(file, tmp_path / "out", "--scheduler", address).split())
+        assert f"2 point(s) on {address}" in out and "2 complete" in out
+        rows = read_table(tmp_path / "out")
+        assert [r["status"] for r in rows] == ["complete", "complete"]
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                os.killpg(proc.pid, signal.SIGTERM)
+                proc.wait(timeout=30)
