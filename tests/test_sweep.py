@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -245,6 +246,18 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table_without_rerunning_a_poi
     assert results(final) == results(read_table(uninterrupted))
     for before in killed:  # a finished point was not run again: same worker-side timing
         assert final[before["point"]] == before
+
+
+def test_finished_sweep_reruns_nothing_and_keeps_its_table(
+    tiny_sweep: tuple[Path, Path, str], tmp_path: Path
+) -> None:
+    file, done, _ = tiny_sweep
+    shutil.copytree(done, tmp_path / "out")
+    result = runner.invoke(app, ["sweep", str(file), "-d", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    out = " ".join(result.output.split())
+    assert "no worker (every point is in the table)" in out and "ran 0 in" in out
+    assert read_table(tmp_path / "out") == read_table(done)
 
 
 @pytest.mark.slow

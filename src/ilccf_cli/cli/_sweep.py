@@ -13,6 +13,7 @@ import json
 import logging
 import math
 import os
+import signal
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
@@ -32,6 +33,7 @@ from rich.progress import (
 )
 
 from ilccf_cli.cli._app import app, console, err_console, handle_errors
+from ilccf_cli.cli._run import _terminate
 from ilccf_cli.errors import InputError
 from ilccf_cli.sweep import (
     CSV,
@@ -199,7 +201,50 @@ def sweep(
     out = folder if folder is not None else Path("sweeps") / loaded.spec.name
     if out.exists() and not out.is_dir():
         raise InputError(f"--dir {out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--dir {out}: cannot create the folder: {exc}") from None
+    lock = _lock(out)
+    previous_handler = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        _sweep_into(out, loaded, tasks, scheduler, workers, keep_runs)
+    except KeyboardInterrupt:
+        done = len(read_table(out))
+        err_console.print(
+            f"interrupted: {done} of {len(tasks)} point(s) in {out / PARQUET}; rerun the same "
+            "command to resume"
+        )
+        raise typer.Exit(130) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous_handler)
+        lock.close()
+
+
+def _lock(folder: Path) -> Any:
+    """Hold an exclusive lock on ``folder``/.lock (released when closed, or when killed)."""
+    handle = open(folder / ".lock", "w")  # noqa: SIM115 - held for the whole sweep
+    try:
+        import fcntl
+    except ImportError:  # not on a POSIX system: no lock
+        return handle
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise InputError(f"{folder}: another ilccf sweep is writing this folder") from None
+    return handle
+
+
+def _sweep_into(
+    out: Path,
+    loaded: Sweep,
+    tasks: list[PointTask],
+    scheduler: str | None,
+    workers: int | None,
+    keep_runs: bool,
+) -> None:
+    """Run the sweep's points not yet in ``out``'s table; print the outcome (exit 1 on failures)."""
     for stale_file in out.glob(".results.*.tmp"):  # left by a sweep killed while writing
         stale_file.unlink(missing_ok=True)
     previous = read_table(out)
@@ -235,6 +280,7 @@ def sweep(
     try:
         n_workers = len(client.scheduler_info().get("workers", {})) if client else 0
         where = scheduler or f"local cluster, {n_workers} worker process(es)"
+        where = where if client else "no worker (every point is in the table)"
         console.print(f"[bold]{loaded.spec.name}[/]: {len(tasks)} point(s) on {where} → {out}")
         with Progress(*columns, console=console, transient=False) as progress:
             bar = progress.add_task(loaded.spec.name, total=len(tasks), counts=counts_text())

@@ -196,7 +196,7 @@ def run_sweep(
         client.submit(run_point, task, key=f"ilccf-point-{task.index}-{task.config_hash}"): task
         for task in pending
     }
-    for future in as_completed(futures):
+    for future in as_completed(futures) if futures else ():
         task = futures[future]
         try:
             row = future.result()
