@@ -395,9 +395,8 @@ def sweep_report(folder: Path, json_output: bool, plots: Path | None) -> None:
             "wall s",
         ]
         for i, h in enumerate(headers):
-            table.add_column(
-                h, justify="left" if i <= len(params) + 1 else "right", overflow="fold"
-            )
+            left = i <= len(params) + 1
+            table.add_column(h, justify="left" if left else "right", overflow="fold", no_wrap=left)
         style = {"complete": "green", "diverged": "yellow", "failed": "red"}
         for r in rows:
             status = str(r.get("status"))
