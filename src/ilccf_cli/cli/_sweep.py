@@ -425,7 +425,10 @@ def sweep_report(folder: Path, json_output: bool, plots: Path | None) -> None:
         console.print(table)
         for r in rows:
             if r.get("status") != "complete":
-                console.print(f"[yellow]point {r['point']}[/]: {r.get('status')}: {r['message']}")
+                message = str(r.get("message") or "(no message)")
+                prefix = f"{r.get('name')}: {r.get('status')}: "
+                message = message.removeprefix(prefix)
+                console.print(f"[yellow]point {r['point']}[/]: {r.get('status')}: {message}")
     if plots is not None:
         written = write_sweep_figures(
             plots, str(meta.get("name")), str(meta.get("kind")), list(meta.get("axes", [])), rows
