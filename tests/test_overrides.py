@@ -164,3 +164,11 @@ def test_simulate_and_check_timing_accept_set(tmp_path: Path) -> None:
     )
     assert result.exit_code == 2
     assert "--set regulator.rho=2: field 'regulator.rho'" in one_line(result.output)
+
+
+def test_analyze_accepts_set() -> None:
+    result = runner.invoke(app, ["analyze", str(CASE1), "--set", "learning.n_e=0"])
+    assert result.exit_code == 2
+    assert "--set learning.n_e=0: field 'learning.n_e'" in one_line(result.output)
+    result = runner.invoke(app, ["analyze", str(CASE1), "--json", "--set", "regulator.rho=0.5"])
+    assert result.exit_code == 0, result.output

@@ -306,6 +306,10 @@ def evaluate(
             show_default=False,
         ),
     ] = None,
+    header: Annotated[
+        bool,
+        typer.Option("--header", help="Print a header row: theta_p1,…,theta_q6."),
+    ] = False,
 ) -> None:
     """Print the diagonal of Theta for every input row, as CSV at full precision."""
     regulator = load_regulator(config)
@@ -321,6 +325,8 @@ def evaluate(
     else:
         text, source = read_text(Path(inputs), "CSV file"), inputs
     eps = parse_error_csv(text, source)
+    if header:
+        typer.echo(",".join(f"theta_{name.removeprefix('eps_')}" for name in INPUT_NAMES))
     if eps.shape[0] == 0:
         return
     out = regulator.evaluate(eps)
@@ -339,8 +345,8 @@ def evaluate(
 _AXIS = {
     "eps_p1": "|eps_p1| (m^2)",
     "eps_p2": "|eps_p2| (m)",
-    "eps_o1": "|eps_o1|",
-    "eps_o2": "|eps_o2|",
+    "eps_o1": "|eps_o1| (1: tool-axis component)",
+    "eps_o2": "|eps_o2| (1: tool-axis component)",
     "eps_q6": "|eps_q6| (rad)",
 }
 

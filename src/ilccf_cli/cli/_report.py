@@ -93,9 +93,18 @@ def _message(summary: RunSummary) -> str:
 
 
 def _new_table(title: str, columns: Sequence[str]) -> Table:
+    """A table whose first column (run names) folds and whose number columns never wrap.
+
+    On a terminal narrower than 100 columns run names fold at 14 characters, so that the numbers
+    keep their width at 80 columns.
+    """
     table = Table(title=title, title_justify="left")
+    name_width = 14 if console.width < 100 else None
     for i, header in enumerate(columns):
-        table.add_column(header, justify="left" if i == 0 else "right", overflow="fold")
+        if i == 0:
+            table.add_column(header, overflow="fold", max_width=name_width)
+        else:
+            table.add_column(header, justify="right", no_wrap=True)
     return table
 
 
@@ -161,6 +170,17 @@ def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> l
     return [position, orientation, truth, runs]
 
 
+def _per_execution_tables(
+    summaries: Sequence[RunSummary], labels: Sequence[str], quantity: str, width: int
+) -> list[Table]:
+    """The per-execution table in parts of as many runs as fit ``width`` columns."""
+    per_table = max(1, (width - 13) // 13)  # "execution" column; 10-character cells + borders
+    return [
+        _per_execution_table(summaries[i : i + per_table], labels[i : i + per_table], quantity)
+        for i in range(0, len(summaries), per_table)
+    ]
+
+
 def _per_execution_table(
     summaries: Sequence[RunSummary], labels: Sequence[str], quantity: str
 ) -> Table:
@@ -170,10 +190,11 @@ def _per_execution_table(
         else ("rms_orientation_rad", "rad", ".3e")
     )
     figure = 9 if quantity == "position" else 10
-    table = _new_table(
-        f"RMS {quantity} contour error per execution, {unit} (paper Figure {figure}; * best)",
-        ("execution", *labels),
-    )
+    title = f"RMS {quantity} contour error per execution, {unit} (paper Figure {figure}; * best)"
+    table = Table(title=title, title_justify="left")
+    table.add_column("execution", no_wrap=True)
+    for label in labels:  # names fold in the header, numbers never
+        table.add_column(label, justify="right", overflow="fold", min_width=10)
     last = max((e.index for s in summaries for e in s.executions), default=-1)
     for j in range(last + 1):
         row = ["baseline" if j == 0 else str(j)]
@@ -210,6 +231,19 @@ def _positions(runs: Sequence[RunData], summaries: Sequence[RunSummary]) -> dict
     return out
 
 
+def _magnification(text: str) -> str | float:
+    """``--magnify``: auto, common or a positive number; InputError otherwise."""
+    if text in ("auto", "common"):
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0.0 and np.isfinite(value)):
+        raise InputError(f"--magnify: expected auto, common or a positive number, found {text!r}")
+    return value
+
+
 _HELP = (
     "Print the paper's results table for run files side by side and draw its figures.\n\n"
     "Best iteration: the learning iteration (j >= 1) with the smallest RMS position contour "
@@ -224,12 +258,25 @@ _HELP = (
 
 @app.command(help=_HELP)
 @handle_errors
-def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) -> None:
+def report(
+    runs: RunsArg,
+    json_output: JsonOpt = False,
+    plots: PlotsOpt = None,
+    magnify: Annotated[
+        str,
+        typer.Option(
+            "--magnify",
+            help="Figure 5's magnification of the deviations from the circle: auto (each curve "
+            "its own), common (one for all baselines, one for all best iterations), or a number.",
+        ),
+    ] = "auto",
+) -> None:
     """Print the paper's results table for run files and draw its figures (see ``_HELP``)."""
     if len(runs) == 1 and runs[0].is_dir():  # a folder written by `ilccf sweep`
         from ilccf_cli.cli._sweep import sweep_report
 
         return sweep_report(runs[0], json_output, plots)
+    factor = _magnification(magnify)
     loaded = [load_run(file) for file in runs]  # every file checked before any output
     if plots is not None and plots.exists() and not plots.is_dir():
         raise InputError(f"--plots {plots}: exists and is not a folder")
@@ -253,11 +300,18 @@ def report(runs: RunsArg, json_output: JsonOpt = False, plots: PlotsOpt = None) 
         for s, label in zip(summaries, labels, strict=True):
             if s.status != "complete":
                 console.print(f"[yellow]{label}[/]: {s.status}: {_message(s)}")
-        console.print(_per_execution_table(summaries, labels, "position"))
-        console.print(_per_execution_table(summaries, labels, "orientation"))
+        for quantity in ("position", "orientation"):
+            for table in _per_execution_tables(summaries, labels, quantity, console.width):
+                console.print(table)
     if plots is not None:
-        written = write_figures(plots, loaded, summaries, _positions(loaded, summaries))
         out = err_console if json_output else console
+        with out.status("drawing figures…") as status:
+
+            def drawn(path: Path) -> None:
+                status.update(f"drawing figures… {path.name} written")
+
+            positions = _positions(loaded, summaries)
+            written = write_figures(plots, loaded, summaries, positions, factor, drawn)
         out.print(
             f"wrote {len(written)} figure(s) to {plots}/: " + ", ".join(p.name for p in written)
         )

@@ -56,14 +56,23 @@ def _datasets(e: Execution) -> dict[str, Any]:
     return data
 
 
-def _summary(name: str, executions: list[Execution]) -> Table:
+def _summary(name: str, executions: list[Execution], learn: bool) -> Table:
     table = Table(title=f"{name}: contour errors per execution")
-    columns = ["exec", "RMS pos mm", "true mm", "max pos mm", "RMS ori rad", "loc. div.", "adm."]
+    columns = [
+        "exec",
+        "RMS pos\nmm",
+        "true\nmm",
+        "max pos\nmm",
+        "RMS ori\nrad",
+        "loc.\ndiv.",
+        "adm.",
+    ]
     sugeno = any(e.fallback is not None and e.fallback.any() for e in executions)
     if sugeno:
-        columns.append("fallback")
-    for column in (*columns, "note"):
-        table.add_column(column, justify="right" if column != "note" else "left")
+        columns.append("fall-\nback")
+    for column in columns:
+        table.add_column(column, justify="right")
+    table.add_column("note")
     table.caption = (
         "measured: from the sensors' y (what learning sees); true: from the simulated q; best: "
         "the smallest measured RMS position error; loc. div.: samples whose position error "
@@ -73,10 +82,10 @@ def _summary(name: str, executions: list[Execution]) -> Table:
     if sugeno:
         table.caption += "; fallback: samples where no Sugeno rule fired"
     learning = [e for e in executions if e.index > 0]
-    best = min(learning, key=lambda e: e.metrics["rms_position_mm"]) if learning else None
+    best = min(learning, key=lambda e: e.metrics["rms_position_mm"]) if learning and learn else None
     for e in executions:
         m = e.metrics
-        note = "baseline" if e.index == 0 else ("best" if e is best else "")
+        note = ("baseline" if e.index == 0 else ("best" if e is best else "")) if learn else ""
         if e.diverged:
             note = "[red]guard[/]"
         admissible = e.checks.get("admissible")
@@ -104,7 +113,7 @@ def _joints(per_joint: Any) -> str:
 def _limits_table(name: str, executions: list[Execution]) -> Table:
     """Per execution: what it asked of the robot against the joint limits."""
     table = Table(title=f"{name}: against the joint limits")
-    columns = ("exec", "sat.", "joints", "|τ|/limit", "v > lim", "r out", "|Δr|", "r(0) drift")
+    columns = ("exec", "sat.", "joints", "|τ|/\nlimit", "v >\nlim", "r\nout", "|Δr|", "r(0)\ndrift")
     for column in columns:
         table.add_column(column, justify="right")
     table.caption = (
@@ -131,8 +140,8 @@ def _limits_table(name: str, executions: list[Execution]) -> Table:
     return table
 
 
-def _print_summary(name: str, done: list[Execution]) -> None:
-    console.print(_summary(name, done))
+def _print_summary(name: str, done: list[Execution], learn: bool) -> None:
+    console.print(_summary(name, done, learn))
     console.print(_limits_table(name, done))
     inadmissible = [e.index for e in done if e.checks and not e.checks["admissible"]]
     if inadmissible:
@@ -140,6 +149,13 @@ def _print_summary(name: str, done: list[Execution]) -> None:
             f"[red]not physically admissible:[/] execution(s) {ranges(inadmissible)} "
             "saturate a drive or leave the joint limits: their errors are not a result"
         )
+
+
+def _label(j: int, learn: bool) -> str:
+    """Progress label: baseline and learning iterations, or the executions of `simulate`."""
+    if not learn:
+        return f"execution {j}"
+    return "baseline   " if j == 0 else f"iteration {j}"
 
 
 def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> int:
@@ -200,12 +216,17 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         "velocity": limits.velocity,
         "effort": limits.effort,
     }
-    writer = RunWriter(output, attrs, path_group, limit_group)  # cleans up if it fails
+    labels = {
+        "joint": list(scenario.true_robot.joint_names),
+        "component": list(task.components(design.tangential if design else False)),
+        "rule": list(regulator.rule_names) if regulator else [],
+    }
+    writer = RunWriter(output, attrs, path_group, limit_group, labels)  # cleans up if it fails
     try:
         with Progress(*columns, console=console, transient=False) as progress:
             tasks = [
                 progress.add_task(
-                    "baseline   " if j == 0 else f"iteration {j}",
+                    _label(j, learn),
                     total=path.samples,
                     metrics="",
                     start=j == 0,
@@ -245,8 +266,11 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         message = f"{config.name}: diverged: {exc}"
         kept = writer.finish("diverged", message)
         if done:
-            _print_summary(config.name, done)
+            _print_summary(config.name, done, learn)
         console.print(f"kept {len(done)} execution(s) in {output}" if kept else "no file written")
+        if learn and config.expect == "diverges":
+            console.print(f'[yellow]note:[/] {message} (as expected: expect = "diverges")')
+            return 0
         report_error(message, exc.exit_code)
         return exc.exit_code
     except KeyboardInterrupt:
@@ -261,8 +285,13 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         writer.finish("failed", "stopped by an error")
         raise
     writer.finish("complete")
-    _print_summary(config.name, done)
+    _print_summary(config.name, done, learn)
     console.print(f"wrote {output}")
+    if learn and config.expect == "diverges":
+        console.print(
+            f'[yellow]note:[/] {config.name} was expected to diverge (expect = "diverges") '
+            "and did not"
+        )
     return 0
 
 
