@@ -66,10 +66,10 @@ def ilccf(*args: str, **kwargs: object) -> subprocess.Popen[str]:
     )
 
 
-def sweep(file: Path, folder: Path, *options: str) -> str:
+def sweep(file: Path, folder: Path, *options: str, code: int = 0) -> str:
     proc = ilccf("sweep", str(file), "-d", str(folder), *options)
     out, _ = proc.communicate(timeout=300)
-    assert proc.returncode == 0, out
+    assert proc.returncode == code, out
     return out
 
 
@@ -261,22 +261,45 @@ def test_finished_sweep_reruns_nothing_and_keeps_its_table(
 
 
 @pytest.mark.slow
-def test_diverging_point_is_a_row_and_the_others_complete(tmp_path: Path) -> None:
+def test_diverging_and_failing_points_are_rows_and_the_others_complete(tmp_path: Path) -> None:
     text = f"""
 name = "designs"
 experiment = "{PAPER}"
-kind = "grid"
+kind = "zip"
 set = {{ "learning.iterations" = 1 }}
-axes = {{ "learning.design" = ["paper", "robust"] }}
+
+[axes]
+"learning.design" = ["paper", "robust", "robust"]
+"measurement.learning" = [[], [], ["filter"]]
+"measurement.filter.cutoff_hz" = [50.0, 50.0, 800.0]   # above the 500 Hz Nyquist: fails
 """
     file = write(tmp_path, "designs.toml", text)
-    out = " ".join(sweep(file, tmp_path / "out", "--workers", "2").split())
-    assert "1 complete, 1 diverged, 0 failed" in out
-    paper, robust = read_table(tmp_path / "out")
+    out = " ".join(sweep(file, tmp_path / "out", "--workers", "2", code=1).split())
+    assert "1 complete, 1 diverged, 1 failed" in out
+    assert "point 2 failed: InputError: --set measurement.filter.cutoff_hz=800.0" in out
+    paper, robust, failed = read_table(tmp_path / "out")
     assert paper["status"] == "diverged" and "left its limits" in paper["message"]
     assert paper["executions"] >= 1 and paper["best_iteration"] is None
     assert robust["status"] == "complete" and robust["best_iteration"] == 1
     assert robust["best_rms_position_mm"] < robust["baseline_rms_position_mm"]
+    assert failed["status"] == "failed" and "Nyquist" in failed["message"]
+    # a rerun runs the failed point again, and only it
+    again = " ".join(sweep(file, tmp_path / "out", "--workers", "1", code=1).split())
+    assert "resuming: 2 of 3 point(s)" in again and "ran 1 in" in again
+
+
+def test_a_sweep_folder_in_use_is_refused(tmp_path: Path) -> None:
+    from ilccf_cli.cli._sweep import _lock
+
+    file = write(tmp_path, "s.toml", TINY)
+    (tmp_path / "out").mkdir()
+    held = _lock(tmp_path / "out")
+    try:
+        result = runner.invoke(app, ["sweep", str(file), "-d", str(tmp_path / "out")])
+    finally:
+        held.close()
+    assert result.exit_code == 2
+    assert "another ilccf sweep is writing this folder" in " ".join(result.output.split())
 
 
 # --- ilccf report SWEEP_DIR ----------------------------------------------------------------------
