@@ -14,6 +14,7 @@ import logging
 import math
 import os
 import signal
+import socket
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
@@ -22,6 +23,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any
 
+import h5py
 import typer
 from rich.progress import (
     BarColumn,
@@ -31,16 +33,21 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from threadpoolctl import threadpool_limits
 
 from ilccf_cli.cli._app import app, console, err_console, handle_errors
-from ilccf_cli.cli._run import _terminate
+from ilccf_cli.cli._prepare import prepare
+from ilccf_cli.cli._run import _run_one, _terminate
+from ilccf_cli.config import load_experiment, parse_overrides
 from ilccf_cli.errors import InputError
+from ilccf_cli.report import load_run, summarize
 from ilccf_cli.sweep import (
     CSV,
     FINAL,
     PARQUET,
     PointTask,
     Sweep,
+    base_row,
     config_hash,
     failed_row,
     load_sweep,
@@ -73,17 +80,11 @@ def _quiet() -> Iterator[None]:
 
 
 def run_point(task: PointTask) -> dict[str, Any]:
-    """Run one point on a worker and return its row (a failure is a row, not an exception)."""
-    import socket
+    """Run one point on a worker and return its row (a failure is a row, not an exception).
 
-    from threadpoolctl import threadpool_limits
-
-    from ilccf_cli.cli._prepare import prepare
-    from ilccf_cli.cli._run import _run_one
-    from ilccf_cli.config import load_experiment, parse_overrides
-    from ilccf_cli.report import load_run, summarize
-    from ilccf_cli.sweep import base_row
-
+    The run is what ``ilccf learn EXPERIMENT --set …`` does, on one BLAS thread (as
+    ``handle_errors`` runs every command), with its console output silenced.
+    """
     start, cpu = time.perf_counter(), time.process_time()
     row: dict[str, Any] = base_row(task)
     try:
@@ -108,8 +109,6 @@ def run_point(task: PointTask) -> dict[str, Any]:
             _run_one(prepared, out, learn=True, executions=executions)
             run = load_run(out)
             summary = summarize(run)
-            import h5py
-
             with h5py.File(out, "r") as f:
                 floor = float(f.attrs.get("measurement_floor_mm", 0.0))
             row |= {"status": summary.status, "message": summary.message}
