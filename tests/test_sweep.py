@@ -393,3 +393,35 @@ def test_sweep_runs_on_an_existing_scheduler(tmp_path: Path) -> None:
             if proc is not None:
                 os.killpg(proc.pid, signal.SIGTERM)
                 proc.wait(timeout=30)
+
+
+# --- the engine with a stand-in for the run ------------------------------------------------------
+def fake_point(task):  # type: ignore[no-untyped-def]
+    """Stand-in for run_point: a row from the parameters, a failure for x = 3."""
+    from ilccf_cli.sweep import base_row
+
+    if task.params["x"] == 3:
+        raise RuntimeError("boom")
+    return {**base_row(task), "status": "complete", "message": "", "y": 2 * task.params["x"]}
+
+
+def test_engine_skips_done_points_shares_equal_configs_and_records_failures() -> None:
+    from distributed import Client
+
+    from ilccf_cli.sweep import PointTask, run_sweep
+
+    def task(i: int, x: int, digest: str) -> PointTask:
+        return PointTask(i, {"x": x}, (f"x={x}",), "e.toml", f"n{x}", digest)
+
+    tasks = [task(0, 1, "h1"), task(1, 2, "h2"), task(2, 2, "h2"), task(3, 3, "h3")]
+    previous = [{"point": 9, "x": 1, "name": "n1", "config_hash": "h1", "status": "complete"}]
+    tables: list[list[dict]] = []
+    with Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as c:
+        outcome = run_sweep(c, tasks, fake_point, previous, lambda rows: tables.append(list(rows)))
+    rows = outcome.rows
+    assert (outcome.ran, outcome.skipped) == (2, 1)
+    assert rows[0]["point"] == 0 and rows[0]["status"] == "complete" and "y" not in rows[0]
+    assert rows[1]["y"] == rows[2]["y"] == 4 and [rows[1]["point"], rows[2]["point"]] == [1, 2]
+    assert rows[3]["status"] == "failed" and rows[3]["message"] == "RuntimeError: boom"
+    assert [r["point"] for r in tables[-1]] == [0, 1, 2, 3]  # recorded in point order
+    assert len(tables) == 3  # the skipped rows, then after each of the two tasks
