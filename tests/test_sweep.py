@@ -238,6 +238,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table_without_rerunning_a_poi
     assert proc.returncode == -signal.SIGKILL, "the sweep ended before it could be killed"
     assert 1 <= len(killed) < 4
     killed = read_table(folder)  # the table as the kill left it: whole, readable
+    print(f"killed with {len(killed)} of 4 points in the table")
 
     out = " ".join(sweep(file, folder, "--workers", "2").split())
     assert f"resuming: {len(killed)} of 4 point(s) already in" in out

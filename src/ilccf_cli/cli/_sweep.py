@@ -58,7 +58,9 @@ from ilccf_cli.sweep import (
     write_table,
 )
 
-SweepArg = Annotated[Path, typer.Argument(help="Sweep TOML (configs/sweeps/...).")]
+SweepArg = Annotated[
+    Path, typer.Argument(help="Sweep TOML (configs/sweeps/...).", show_default=False)
+]
 
 
 def _cores() -> int:
