@@ -124,6 +124,16 @@ class Interrupts:
         self._hard_stop = hard_stop
 
     @contextmanager
+    def telling(self, what: Callable[[], str]) -> Iterator[None]:
+        """Within the block a stop at once names ``what()`` (what was kept) in its one line."""
+        previous = self._hard_stop
+        self._hard_stop = what
+        try:
+            yield
+        finally:
+            self._hard_stop = previous
+
+    @contextmanager
     def cleanup(self, action: Callable[[], None]) -> Iterator[None]:
         """Within the block, a stop at once also runs ``action`` (removing a lock file, say)."""
         self._cleanups.append(action)

@@ -11,7 +11,8 @@ from rich.table import Table
 
 from ilccf_cli.cli._app import app, console, err_console, handle_errors
 from ilccf_cli.cli._prepare import prepare
-from ilccf_cli.config import load_experiment
+from ilccf_cli.cli._set import SetOpt
+from ilccf_cli.config import load_experiment, parse_overrides
 from ilccf_cli.errors import InputError
 from ilccf_cli.report import analysis_figure
 from ilccf_cli.simulation._prediction import RHO_LABELS, AnalysisResult, analyze
@@ -87,13 +88,14 @@ def analyze_command(
     json_output: JsonOpt = False,
     plot: PlotOpt = None,
     window: WindowOpt = 200,
+    set_: SetOpt = None,
 ) -> None:
     """Predict convergence and noise gain of the experiment's learning (see ``_HELP``)."""
     if plot is not None and plot.suffix.lower() != ".png":
         raise InputError(f"--plot {plot}: expected a .png file name")
     if plot is not None:
         check_writable(plot)
-    prepared = prepare(load_experiment(experiment))
+    prepared = prepare(load_experiment(experiment, parse_overrides(set_)))
     config = prepared.loaded.config
     say = err_console if json_output else console
     say.print(f"{config.name}: simulating the baseline execution, then analysing…")

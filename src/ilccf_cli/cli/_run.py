@@ -15,8 +15,9 @@ from rich.table import Table
 from ilccf_cli._signals import INTERRUPTS
 from ilccf_cli.cli._app import app, console, handle_errors, report_error
 from ilccf_cli.cli._prepare import Prepared, check_run_size, prepare
+from ilccf_cli.cli._set import SetOpt
 from ilccf_cli.cli._text import ranges
-from ilccf_cli.config import LoadedExperiment, load_experiment
+from ilccf_cli.config import LoadedExperiment, load_experiment, parse_overrides
 from ilccf_cli.errors import DivergenceError, InputError
 from ilccf_cli.simulation._run import Execution, run
 from ilccf_cli.storage import FORMAT, RunLock, RunWriter, check_replaceable, check_writable
@@ -201,6 +202,7 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         ),
         "universes_source": _universes_source(config, regulator),
         "config_files": json.dumps(loaded.texts),
+        "overrides": json.dumps([o.text for o in loaded.overrides]),
         "measurement_floor_mm": floor,
         "local_divergence_floor_mm": settings.floor_mm,
     }
@@ -338,8 +340,10 @@ def _run_all(
     learn: bool,
     count: int | None,
     force: bool = False,
+    overrides: list[str] | None = None,
 ) -> None:
-    loaded = [load_experiment(file) for file in experiments]
+    given = parse_overrides(overrides)
+    loaded = [load_experiment(file, given) for file in experiments]
     outputs = _outputs(loaded, output, folder)
     inputs = {str(Path(f).resolve()) for item in loaded for f in item.texts}
     for out in outputs:
@@ -384,9 +388,10 @@ def learn(
     output: OutputOpt = None,
     output_dir: OutputDirOpt = Path("runs"),
     force: ForceOpt = False,
+    set_: SetOpt = None,
 ) -> None:
     """Run online ILCC: a baseline execution and the configured learning iterations."""
-    _run_all(experiments, output, output_dir, learn=True, count=None, force=force)
+    _run_all(experiments, output, output_dir, learn=True, count=None, force=force, overrides=set_)
 
 
 @app.command()
@@ -406,6 +411,9 @@ def simulate(
         ),
     ] = 1,
     force: ForceOpt = False,
+    set_: SetOpt = None,
 ) -> None:
     """Run executions without learning (the baseline), as configured for the experiment."""
-    _run_all(experiments, output, output_dir, learn=False, count=executions, force=force)
+    _run_all(
+        experiments, output, output_dir, learn=False, count=executions, force=force, overrides=set_
+    )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import re
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -151,7 +152,7 @@ KIND_KEYS = (
     ("robot", ("urdf", "tool_frame", "gains")),
     ("path", ("circle", "feedrate", "sample_time_s", "segments")),
     ("regulator", ("tables", "operators", "output")),
-    ("sweep", ("base", "axes", "grid", "zip", "monte_carlo")),
+    ("sweep", ("axes", "draws", "set", "kind")),
 )
 
 
@@ -162,11 +163,19 @@ def file_kind(data: dict[str, Any]) -> str | None:
     return kind if score else None
 
 
-def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
+def validate(
+    model: type[M],
+    data: dict[str, Any],
+    path: Path,
+    text: str,
+    origin: Callable[[tuple[Any, ...]], str | None] | None = None,
+) -> M:
     """Validate ``data`` against ``model``; on failure raise one InputError line (first error).
 
     A file of another kind (a robot TOML where an experiment is expected, say) is named as such
-    instead of listing every key that does not fit.
+    instead of listing every key that does not fit. ``origin(loc)`` may name where the value at
+    data location ``loc`` came from instead of ``path:line`` (a ``--set`` argument); None keeps
+    the file and line.
     """
     try:
         return model.model_validate(data)
@@ -203,6 +212,8 @@ def validate(model: type[M], data: dict[str, Any], path: Path, text: str) -> M:
         else:
             line = locate(text, clean)
         where = f"{path}:{line}" if line else str(path)
+        given = origin(clean) if origin is not None else None
+        where = given or where
         message = _describe(first)
         if first["type"] == "extra_forbidden":
             missing = [
