@@ -77,19 +77,44 @@ app = typer.Typer(
     help="Online iterative learning contouring control with fuzzy-regulated convergence (ILCCf).",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
-    add_completion=False,
+    add_completion=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 console = Console(highlight=False)
 err_console = Console(stderr=True, highlight=False)
 _state = {"debug": False}
 
 
+def _version(value: bool) -> None:
+    if value:
+        from ilccf_cli import __version__
+
+        typer.echo(f"ilccf {__version__}")
+        raise typer.Exit(0)
+
+
 @app.callback()
 def _root(
     debug: Annotated[bool, typer.Option("--debug", help="Show full tracebacks on errors.")] = False,
+    quiet: Annotated[
+        bool,
+        typer.Option(
+            "--quiet",
+            "-q",
+            help="No progress bars, tables or notes on standard output; errors still go to "
+            "standard error, --json documents and fuzzy eval's CSV still print.",
+        ),
+    ] = False,
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
 ) -> None:
     """Online ILCCf on a simulated six-axis robot: validate, simulate, learn, report."""
     _state["debug"] = debug
+    console.quiet = quiet
 
 
 def report_error(message: str, code: int) -> typer.Exit:
