@@ -104,7 +104,7 @@ class Plant:
             A joint state that is not finite or a joint outside its limits, naming the sample.
         """
         T, m = r.shape
-        model_t, data_t = self.true_robot.model, self.true_robot.data
+        model_t = self.true_robot.model
         model_n, data_n = self.nominal_robot.model, self.nominal_robot.data
         lower, upper = self.true_robot.lower, self.true_robot.upper
         kp, kd = self.kp, self.kd
@@ -116,32 +116,38 @@ class Plant:
         Y = np.empty((T + 1, m))
         tau_log = np.empty((T, m))
         demand = np.empty((T, m))
-        saturate = self.true_robot.limits.saturate
+        effort = self.true_robot.limits.effort
+        minus_effort = -effort
         Q[0], V[0] = q, v
         Y[0] = measurement.position(0, q)
-        aba = pin.aba
+        aba, rnea, minimum, maximum = pin.aba, pin.rnea, np.minimum, np.maximum
+        # One pinocchio Data per RK4 stage: aba returns a view of its Data's ddq, which then
+        # stays valid without a copy until that stage's Data is used again.
+        d1, d2, d3, d4 = (model_t.createData() for _ in range(4))
+        half, sixth = 0.5 * h, h / 6.0
+        ticks, substeps = self.servo_ticks, self.substeps
         for k in range(T):
             rk = r[k]
-            for n in range(self.servo_ticks):
-                qm, vm = measurement.servo(k * self.servo_ticks + n, q, v)
-                tau_d = pin.rnea(model_n, data_n, qm, vm, kp * (rk - qm) - kd * vm)
-                tau = saturate(tau_d)
+            for n in range(ticks):
+                qm, vm = measurement.servo(k * ticks + n, q, v)
+                tau_d = rnea(model_n, data_n, qm, vm, kp * (rk - qm) - kd * vm)
+                tau = minimum(maximum(tau_d, minus_effort), effort)  # the drive saturates
                 if n == 0:
                     tau_log[k] = tau
                     demand[k] = tau_d
                 else:
                     larger = np.abs(tau_d) > np.abs(demand[k])
                     demand[k, larger] = tau_d[larger]
-                for _ in range(self.substeps):
-                    a1 = aba(model_t, data_t, q, v, tau).copy()
-                    q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-                    a2 = aba(model_t, data_t, q2, v2, tau).copy()
-                    q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-                    a3 = aba(model_t, data_t, q3, v3, tau).copy()
+                for _ in range(substeps):
+                    a1 = aba(model_t, d1, q, v, tau)
+                    q2, v2 = q + half * v, v + half * a1
+                    a2 = aba(model_t, d2, q2, v2, tau)
+                    q3, v3 = q + half * v2, v + half * a2
+                    a3 = aba(model_t, d3, q3, v3, tau)
                     q4, v4 = q + h * v3, v + h * a3
-                    a4 = aba(model_t, data_t, q4, v4, tau)
-                    q = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
-                    v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+                    a4 = aba(model_t, d4, q4, v4, tau)
+                    q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
+                    v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             Q[k + 1], V[k + 1] = q, v
             Y[k + 1] = measurement.position(k + 1, q)
             if on_sample is not None and (k + 1) % 64 == 0:
