@@ -109,6 +109,14 @@ def test_harness_does_the_real_work_it_learns_the_runs_command() -> None:
     }
     document = timing_document(result, scenario.ts)
     assert document["fits_budget"] == (document["total_with_servo"]["p99_ms"] <= 1.0)
+    # Parts and totals come from the same clock readings: the parts add up to the totals, sample
+    # by sample (issue 13: a total below its parts read like a bug).
+    samples = result.samples
+    parts = samples["eps_J"] + samples["regulator"] + samples["learning"]
+    np.testing.assert_allclose(samples["total"], parts, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        samples["total_with_servo"], parts + samples["servo"], rtol=1e-12, atol=1e-15
+    )
 
 
 def test_a_plot_name_that_is_not_png_is_refused(tmp_path: Path) -> None:

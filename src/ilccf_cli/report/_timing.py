@@ -15,9 +15,11 @@ At sample k + 1 of an execution the controller measures y(k + 1) and, before sam
 The paper's dSPACE "turnaround time" covers the servo (feedback linearization) and the learning
 together; ``total_with_servo`` is that scope and ``total`` the learning work alone.
 
-Each part is timed alone (one pass, its own timer around each part), ``total`` and
-``total_with_servo`` are timed as one block (separate passes, so the learner's state runs through
-the execution once per pass and every pass does exactly what the controller would). All work
+The parts and the totals are timed in the same pass, from the same clock readings: t0 before
+``eps_J``, t1, t2, t3 between the parts and t4 after ``servo``, so that ``total`` = t3 − t0 and
+``total_with_servo`` = t4 − t0 are exactly the sums of their parts, sample by sample (the cost of
+reading the clock, about 50 ns per reading, is in them). The learner's state runs through the
+execution once per pass, and every pass does exactly what the controller would. All work
 runs on a real execution's measured data: the learner is reset at the start of every pass, as at
 the start of an execution. The garbage collector is paused and OpenBLAS is held to one thread while
 timing (a real-time loop would not let either run mid-sample); what
@@ -178,8 +180,7 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
     inp : TimingInputs
         Objects and execution data; T = len(inp.r) samples.
     passes : int
-        Timed passes over the execution for each of the three kinds of pass (parts alone,
-        ``total``, ``total_with_servo``).
+        Timed passes over the execution (each times the parts and the totals together).
     warmup : int
         Samples run untimed before the first pass (caches, lazy imports).
 
@@ -194,8 +195,9 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
     clock = time.perf_counter_ns
     out = {name: np.empty((passes, T)) for name in PARTS + TOTALS}
 
-    def parts_pass(p: int) -> None:
+    def timed_pass(p: int) -> None:
         a, b, c, s = out["eps_J"][p], out["regulator"][p], out["learning"][p], out["servo"][p]
+        total, with_servo = out["total"][p], out["total_with_servo"][p]
         for k in range(T):
             t0 = clock()
             eps, J = eps_J(k)
@@ -207,16 +209,7 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
             servo(k)
             t4 = clock()
             a[k], b[k], c[k], s[k] = t1 - t0, t2 - t1, t3 - t2, t4 - t3
-
-    def total_pass(p: int, with_servo: bool) -> None:
-        row = out["total_with_servo" if with_servo else "total"][p]
-        for k in range(T):
-            t0 = clock()
-            eps, J = eps_J(k)
-            learn(k, eps, J, theta_of(eps))
-            if with_servo:
-                servo(k)
-            row[k] = clock() - t0
+            total[k], with_servo[k] = t3 - t0, t4 - t0
 
     enabled = gc.isenabled()
     gc.collect()
@@ -230,11 +223,7 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
                 servo(k)
             for p in range(passes):
                 inp.learner.reset()
-                parts_pass(p)
-                inp.learner.reset()
-                total_pass(p, with_servo=False)
-                inp.learner.reset()
-                total_pass(p, with_servo=True)
+                timed_pass(p)
         finish = getattr(inp.learner, "finish", None)
         if finish is not None:  # the last rows of a lagged learner, after the last sample
             tail = finish()
