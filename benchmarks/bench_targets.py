@@ -1,0 +1,149 @@
+"""Issue 13's targets, each figure printed against its goal (a benchmark, not a test).
+
+Run: ``python benchmarks/bench_targets.py [repeats]`` (default 5; medians over the repeats).
+
+1. Cold ``ilccf learn`` of Case 1 as a fresh process, and in-process (set-up and HDF5 included),
+   as a ratio to the robot time (7 x 1.792 s): goals >= 20x and >= 40x.
+2. Start-up of ``ilccf --help``, ``ilccf --version``, ``ilccf schema`` and ``ilccf validate``
+   (fresh processes, wall time): goal <= 0.25 s.
+3. The per-sample online work of ``check-timing`` (``total_with_servo``) for fixed rho, ILCCfi and
+   ILCCfu: goals median <= 0.04 ms, p99 <= 0.1 ms.
+4. Scaling of the learner's cost per sample with N_e (30, 60, 120) and with the joints (6, 7):
+   the slope per N_e and per joint.
+
+The load average is printed before and after: on a shared machine the medians move less than
+the means and the p99s.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = ROOT / "configs/experiments"
+CASE1 = EXPERIMENTS / "case1_fixed_rho025.toml"
+ILCCF = [sys.executable, "-c", "from ilccf_cli._entry import main; main()"]
+
+
+def wall(cmd: list[str]) -> float:
+    """Wall time of a fresh process, s (it must exit 0)."""
+    t = time.perf_counter()
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    elapsed = time.perf_counter() - t
+    if result.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed: {result.stderr.strip()[:300]}")
+    return elapsed
+
+
+def line(what: str, value: float, unit: str, goal: str, met: bool) -> None:
+    print(f"  {what:<52} {value:9.3f} {unit:<4} goal {goal:<10} {'met' if met else 'NOT met'}")
+
+
+def cold_learn(repeats: int) -> None:
+    robot_time = 7 * 1.792
+    print("1. learn Case 1 (7 executions, robot time 12.544 s)")
+    with tempfile.TemporaryDirectory() as folder:
+        times = [
+            wall([*ILCCF, "learn", str(CASE1), "-o", f"{folder}/r.h5", "--force"])
+            for _ in range(repeats)
+        ]
+    cold = float(np.median(times))
+    line("fresh process, ratio to robot time", robot_time / cold, "x", ">= 20", cold <= 0.627)
+    from typer.testing import CliRunner
+
+    from ilccf_cli.cli import app
+
+    runner = CliRunner()
+    times = []
+    with tempfile.TemporaryDirectory() as folder:
+        for _ in range(repeats):
+            t = time.perf_counter()
+            result = runner.invoke(app, ["learn", str(CASE1), "-o", f"{folder}/r.h5", "--force"])
+            times.append(time.perf_counter() - t)
+            assert result.exit_code == 0, result.output
+    warm = float(np.median(times))
+    line("in-process (set-up + HDF5), ratio", robot_time / warm, "x", ">= 40", warm <= 0.3136)
+
+
+def start_up(repeats: int) -> None:
+    print("2. start-up (fresh process)")
+    for args in (["--help"], ["--version"], ["schema"], ["validate", str(CASE1)]):
+        t = float(np.median([wall([*ILCCF, *args]) for _ in range(repeats)]))
+        line(
+            f"ilccf {' '.join(a if '/' not in a else Path(a).name for a in args)}",
+            t,
+            "s",
+            "<= 0.25",
+            t <= 0.25,
+        )
+
+
+def per_sample() -> None:
+    print("3. check-timing total_with_servo per sample")
+    for name in ("case1_fixed_rho025", "case4_ilccfi", "case3_ilccfu"):
+        out = subprocess.run(
+            [*ILCCF, "check-timing", str(EXPERIMENTS / f"{name}.toml"), "--json"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        doc = json.loads(out.stdout)["total_with_servo"]
+        line(f"{name}: median", doc["p50_ms"], "ms", "<= 0.04", doc["p50_ms"] <= 0.04)
+        line(f"{name}: p99", doc["p99_ms"], "ms", "<= 0.1", doc["p99_ms"] <= 0.1)
+
+
+def scaling(steps: int = 3000) -> None:
+    from ilccf_cli.learning import TruncatedLearner, sampled_data_loop, surrogate_loop
+
+    print("4. learner cost per sample (median, us) against N_e and joints")
+    kp7 = np.array([185.0, 210.0, 160.0, 420.0, 14500.0, 290000.0, 290000.0])
+    kd7 = np.array([1.0, 2.0, 1.5, 0.7, 55.0, 250.0, 250.0])
+    rng = np.random.default_rng(0)
+
+    def cost(m: int, n_e: int) -> float:
+        loop = surrogate_loop(sampled_data_loop(kp7[:m], kd7[:m], 1e-3))
+        learner = TruncatedLearner(loop, n_e, m)
+        eps = rng.standard_normal((steps, m)) * 1e-4
+        Js = rng.standard_normal((steps, m, m)) * 0.3 + np.eye(m)
+        thetas = rng.uniform(0.1, 0.9, (steps, m))
+        learner.reset()
+        times = np.empty(steps)
+        for k in range(steps):
+            t0 = time.perf_counter()
+            learner.step(eps[k], Js[k], thetas[k])
+            times[k] = time.perf_counter() - t0
+        return float(np.median(times[200:]) * 1e6)
+
+    by_ne = {n_e: cost(6, n_e) for n_e in (30, 60, 120)}
+    for n_e, c in by_ne.items():
+        print(f"  m = 6, N_e = {n_e:<3}  {c:7.1f} us")
+    slope = np.polyfit(list(by_ne), list(by_ne.values()), 1)[0]
+    print(f"  slope {slope:.3f} us per N_e (linear fit of the three)")
+    by_m = {m: cost(m, 30) for m in (6, 7)}
+    for m, c in by_m.items():
+        print(f"  N_e = 30, m = {m}  {c:7.1f} us")
+    print(f"  slope {by_m[7] - by_m[6]:.2f} us per joint (6 -> 7)")
+
+
+def main() -> None:
+    repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    print(f"load average before: {os.getloadavg()[0]:.2f}")
+    cold_learn(repeats)
+    start_up(repeats)
+    per_sample()
+    with threadpool_limits(limits=1, user_api="blas"):
+        scaling()
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
