@@ -157,6 +157,30 @@ def _label(j: int, learn: bool) -> str:
     return "baseline   " if j == 0 else f"iteration {j}"
 
 
+def _path_shape(task: Any, path: Any) -> dict[str, Any]:
+    """The /path entries that describe the contour: the circle, or a curve's local frame.
+
+    A curve stores ``kind = "segments"``, its frame (normal, binormal per sample), its centroid
+    as ``center_m``, the plane's normal (or the first binormal) as ``normal`` and
+    ``radius_m = 0`` (no circle: figures draw the desired points P instead).
+    """
+    if task.circle is not None:
+        return {
+            "center_m": task.circle.center,
+            "radius_m": task.circle.radius,
+            "normal": task.circle.normal,
+        }
+    plane = task.curve.plane_normal()
+    return {
+        "kind": "segments",
+        "center_m": path.P.mean(axis=0),
+        "radius_m": 0.0,
+        "normal": plane if plane is not None else path.binormal[0],
+        "frame_normal": path.normal,
+        "frame_binormal": path.binormal,
+    }
+
+
 def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> int:
     """Run one experiment into ``output``; return its exit code (0, or 3 on divergence)."""
     loaded, scenario = prepared.loaded, prepared.scenario
@@ -191,13 +215,15 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         "P": path.P,
         "tangent": path.tangent,
         "q": path.q,
-        "center_m": task.circle.center,
-        "radius_m": task.circle.radius,
-        "normal": task.circle.normal,
+        **_path_shape(task, path),
         "tool_axis": task.tool_axis,
         "q6_rad": task.q6,
         "joint_names": json.dumps(list(scenario.true_robot.joint_names)),
     }
+    if len(task.held) > 1 or scenario.locked:
+        path_group["held_joints"] = json.dumps(list(scenario.held_names))
+        path_group["held_rad"] = task.held_values
+        path_group["locked_joints"] = json.dumps(scenario.locked or {})
     done: list[Execution] = []
     columns = (
         TextColumn("{task.description}"),

@@ -118,9 +118,10 @@ def check_timing(
         r=baseline.r,
         kp=scenario.kp,
         kd=scenario.kd,
-        Pd=path.P if design.tangential else None,
+        Pd=path.P if design.tangential or path.task.local else None,
         tangent=path.tangent if design.tangential else None,
         servo_ticks=scenario.servo_ticks,
+        frames=path.frame,
     )
     say.print(f"timing {repeats} pass(es) of each kind over the {T} samples…")
     result = time_online_work(inputs, passes=repeats)

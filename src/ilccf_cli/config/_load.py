@@ -43,6 +43,36 @@ def resolve(base: Path, name: str) -> Path:
     return candidate if candidate.is_absolute() else Path(os.path.normpath(base.parent / candidate))
 
 
+PACKAGE_SCHEME = "package://"
+
+
+def resolve_urdf(robot_file: Path, name: str) -> Path:
+    """The URDF file a robot TOML names: a path relative to it, or a ``package://`` address.
+
+    ``package://<distribution>/<path>`` is a file inside the installed Python distribution
+    (``importlib.metadata``): first ``cmeel.prefix/share/<distribution>/<path>`` (where cmeel
+    wheels such as example-robot-data install their data), then ``<path>`` under its root.
+    Raises InputError naming the TOML file when the distribution is not installed.
+    """
+    if not name.startswith(PACKAGE_SCHEME):
+        return resolve(robot_file, name)
+    from importlib import metadata
+
+    distribution, _, inside = name[len(PACKAGE_SCHEME) :].partition("/")
+    try:
+        dist = metadata.distribution(distribution)
+    except metadata.PackageNotFoundError:
+        raise InputError(
+            f"{robot_file}: field 'urdf': {name} needs the Python distribution "
+            f"'{distribution}', which is not installed (pip install {distribution})"
+        ) from None
+    for candidate in (f"cmeel.prefix/share/{distribution}/{inside}", inside):
+        located = Path(str(dist.locate_file(candidate)))
+        if located.is_file():
+            return located
+    return Path(str(dist.locate_file(f"cmeel.prefix/share/{distribution}/{inside}")))
+
+
 def load_experiment(file: Path) -> LoadedExperiment:
     """Read and validate an experiment, its robot and path configs and the robot's URDF text."""
     data, text = load_toml(file)
@@ -59,7 +89,7 @@ def load_experiment(file: Path) -> LoadedExperiment:
     path = validate(PathConfig, path_data, path_file, path_text)
     texts[str(path_file)] = path_text
 
-    urdf_file = resolve(robot_file, robot.urdf)
+    urdf_file = resolve_urdf(robot_file, robot.urdf)
     texts[str(urdf_file)] = read_text(urdf_file, "URDF file")
 
     if config.regulator.kind == "fuzzy":

@@ -114,8 +114,25 @@ class LimitsConfig(Strict):
 class RobotConfig(Strict):
     """A robot: URDF, tool frame, PD gains, servo, joint limits and model uncertainty."""
 
-    urdf: str = Field(description="URDF file, relative to this TOML file.")
+    urdf: str = Field(
+        description="URDF file, relative to this TOML file, or "
+        "'package://<distribution>/<path>': a file shipped inside an installed Python "
+        "distribution (example-robot-data installs its robots under cmeel.prefix/share/"
+        "<distribution>/), found at load time."
+    )
     tool_frame: str = Field(description="Name of the tool frame; its z-axis is the tool axis O.")
+    locked_joints: dict[str, float] = Field(
+        default_factory=dict,
+        description="Joints removed from the model at a fixed value, name -> rad (m for a "
+        "prismatic joint), with pinocchio's reduced model: fingers, a mimic joint's leader. "
+        "A mimic joint is locked with its leader.",
+    )
+    held_joints: list[str] | None = Field(
+        default=None,
+        description="Joints held at their path value by one contour component each (the "
+        "paper's q6 - q6_d): exactly m - 5 of them for m joints, so that H is square. Default: "
+        "the last joint on a six-joint arm.",
+    )
     gains: Gains = Field(description="PD gains.")
     servo: Servo = Field(default_factory=Servo, description="Digital servo.")
     uncertainty: Uncertainty = Field(default_factory=Uncertainty, description="Model uncertainty.")
@@ -146,7 +163,16 @@ class OrientationConfig(Strict):
     tool_axis: tuple[float, float, float] = Field(
         default=(0.0, 0.0, -1.0), description="Desired tool axis O_d (normalised on load)."
     )
-    q6_rad: float = Field(default=0.0, description="Desired last-joint angle q6_d, rad.")
+    q6_rad: float = Field(
+        default=0.0,
+        description="Desired angle of the held joint (the paper's q6_d) when one joint is held, "
+        "rad.",
+    )
+    held_rad: list[float] | None = Field(
+        default=None,
+        description="Desired angle of each held joint, in the robot's held_joints order, rad; "
+        "needed when more than one joint is held (replaces q6_rad).",
+    )
 
     @field_validator("tool_axis")
     @classmethod
@@ -154,6 +180,71 @@ class OrientationConfig(Strict):
         if sum(x * x for x in v) < 1e-24:
             raise ValueError(f"the tool axis must be a non-zero vector, found {list(v)}")
         return v
+
+
+Point = tuple[float, float, float]
+
+
+class LineSegment(Strict):
+    """A straight segment from start to end."""
+
+    kind: Literal["line"] = Field(description="Segment kind.")
+    start_mm: Point = Field(description="Start point, mm (where the previous segment ends).")
+    end_mm: Point = Field(description="End point, mm.")
+
+
+class ArcSegment(Strict):
+    """A circular arc from start to end, by its centre (and the normal) or a third point."""
+
+    kind: Literal["arc"] = Field(description="Segment kind.")
+    start_mm: Point = Field(description="Start point, mm (where the previous segment ends).")
+    end_mm: Point = Field(description="End point, mm.")
+    center_mm: Point | None = Field(
+        default=None, description="Centre, mm (with normal); or give through_mm."
+    )
+    through_mm: Point | None = Field(
+        default=None, description="A point of the arc between start and end, mm."
+    )
+    normal: Point | None = Field(
+        default=None,
+        description="With center_mm: the arc turns counter-clockwise about this axis.",
+    )
+
+
+class CircleSegment(Strict):
+    """A full turn of a circle, from start back to start."""
+
+    kind: Literal["circle"] = Field(description="Segment kind.")
+    start_mm: Point = Field(description="Start (and end) point, mm.")
+    center_mm: Point = Field(description="Centre, mm.")
+    normal: Point = Field(description="The circle turns counter-clockwise about this axis.")
+
+
+class PolylineSegment(Strict):
+    """Straight lines through points, each inner corner rounded by an arc of a given radius."""
+
+    kind: Literal["polyline"] = Field(description="Segment kind.")
+    points_mm: list[Point] = Field(
+        min_length=2, description="Vertices, mm; the first is the start."
+    )
+    blend_radius_mm: float = Field(
+        ge=0.0, description="Radius of the arc tangent to both lines at each inner corner, mm."
+    )
+
+
+class SplineSegment(Strict):
+    """A cubic B-spline through points (scipy), periodic when the last point is the first."""
+
+    kind: Literal["spline"] = Field(description="Segment kind.")
+    points_mm: list[Point] = Field(
+        min_length=4, description="Points the spline passes through, in order, mm."
+    )
+
+
+Segment = Annotated[
+    LineSegment | ArcSegment | CircleSegment | PolylineSegment | SplineSegment,
+    Field(discriminator="kind"),
+]
 
 
 class FeedrateConfig(Strict):
@@ -171,15 +262,33 @@ class IKConfig(Strict):
 
 
 class PathConfig(Strict):
-    """A circular path with fixed tool orientation and an S-curve feedrate."""
+    """A path (the paper's circle, or segments) with fixed tool orientation and an S-curve."""
 
     sample_time_s: float = Field(gt=0.0, description="Learning sample time Ts, s.")
-    circle: CircleConfig = Field(description="The circle.")
+    circle: CircleConfig | None = Field(
+        default=None,
+        description="The paper's circle (sphere and plane components); or give segments.",
+    )
+    segments: list[Segment] | None = Field(
+        default=None,
+        min_length=1,
+        description="Segments in order, each starting where the previous one ends (local "
+        "normal and binormal components); or give circle.",
+    )
     orientation: OrientationConfig = Field(
         default_factory=OrientationConfig, description="Tool orientation."
     )
     feedrate: FeedrateConfig = Field(description="Feedrate profile.")
     ik: IKConfig = Field(description="Inverse kinematics.")
+
+    @model_validator(mode="after")
+    def _circle_or_segments(self) -> PathConfig:
+        if (self.circle is None) == (self.segments is None):
+            raise ValueError(
+                "expected either [circle] or [[segments]], found "
+                + ("both" if self.circle is not None else "neither")
+            )
+        return self
 
 
 # --- experiment ---------------------------------------------------------------------------------

@@ -1,10 +1,11 @@
-"""Path: circle geometry, jerk-limited feedrate, inverse kinematics and the contour error."""
+"""Path: circle and segment geometry, jerk-limited feedrate, inverse kinematics, contour error."""
 
 from ilccf_cli.path._circle import Circle, circle_from
 from ilccf_cli.path._contour import (
     COMPONENT_UNITS,
     COMPONENTS,
     ContourTask,
+    component_unit,
     contour_errors,
     contour_errors_from_poses,
     contour_task,
@@ -16,24 +17,49 @@ from ilccf_cli.path._contour import (
 from ilccf_cli.path._desired import DesiredPath, build_path
 from ilccf_cli.path._feedrate import Feedrate, scurve
 from ilccf_cli.path._ik import path_ik, solve_pose
+from ilccf_cli.path._segments import (
+    Arc,
+    Curve,
+    Line,
+    Spline,
+    arc_from_center,
+    arc_through,
+    blended_polyline,
+    chain,
+    line,
+    local_frames,
+    spline_through,
+)
 
 __all__ = [
     "COMPONENTS",
     "COMPONENT_UNITS",
+    "Arc",
     "Circle",
     "ContourTask",
+    "Curve",
     "DesiredPath",
     "Feedrate",
+    "Line",
+    "Spline",
+    "arc_from_center",
+    "arc_through",
+    "blended_polyline",
     "build_path",
+    "chain",
     "circle_from",
+    "component_unit",
     "contour_errors",
     "contour_errors_from_poses",
     "contour_task",
     "jacobian_rank",
+    "line",
+    "local_frames",
     "orientation_contour_error",
     "path_ik",
     "position_contour_error",
     "reported_errors",
     "scurve",
     "solve_pose",
+    "spline_through",
 ]

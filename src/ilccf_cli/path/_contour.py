@@ -1,6 +1,7 @@
 """Equivalent contour error (SPEC section 2, eq. 78, with the tangential component of R2).
 
-One component per constraint, in this order (names are used by configs, HDF5 and reports):
+One component per constraint, in this order (names are used by configs, HDF5 and reports). For the
+paper's circle on a six-joint arm:
 
 ======  =====================  =====  ==============================================
 name    value                  unit   constraint
@@ -16,6 +17,25 @@ eps_t   t . (P - P_d)          m      tangential tracking error (R2), optional
 u1, u2 are unit vectors orthogonal to O_d: for O_d = (0, 0, -1) they are the base x and y axes, so
 eps_o1 = O_x and eps_o2 = O_y as in the paper. J = d eps / d q is analytic from the frame Jacobian:
 dP/dq = Jv and dO/dq = -[O]x Jw.
+
+Held joints. The paper's eps_q6 holds the last joint, because rotation about the tool axis is
+free. On an arm of m joints every joint in ``held`` gets such a component, ``eps_q<i>`` = q_i -
+q_i,d (i counted from 1): 2 position + 2 orientation + (m - 5) held + the tangential one make
+p = m, and H = J C B is square for every m (the paper's design, without eps_t, has p = m - 1).
+
+Any other path (segments). The sphere and the plane are the circle's global constraints. For a
+curve that is not a circle the error is defined locally, at the desired point P_d(k) and its frame
+(t, n, b) (see ``_segments.py``):
+
+======  =====================  =====  ==============================================
+eps_n   n . (P - P_d)          m      normal offset
+eps_b   b . (P - P_d)          m      binormal offset
+======  =====================  =====  ==============================================
+
+Their zero set near P_d is the line through P_d along t, which is the curve to first order. On a
+circle (n inward, b the plane normal) the two forms agree to first order: with P = P_d + delta,
+eps_p1 = |P_d - c + delta|^2 - R^2 = -2 R (n . delta) + |delta|^2 = -2 R eps_n + O(|delta|^2), and
+eps_p2 = b . (P - c) = eps_b exactly (``tests/test_segments.py`` checks both).
 """
 
 from __future__ import annotations
@@ -28,12 +48,28 @@ from numpy.typing import NDArray
 
 from ilccf_cli.errors import InputError
 from ilccf_cli.path._circle import Circle
+from ilccf_cli.path._segments import Curve
 from ilccf_cli.robot import Kinematics, Robot
 
 FloatArray = NDArray[np.float64]
 
 COMPONENTS: tuple[str, ...] = ("eps_p1", "eps_p2", "eps_o1", "eps_o2", "eps_q6", "eps_t")
 COMPONENT_UNITS: tuple[str, ...] = ("m^2", "m", "1", "1", "rad", "m")
+#: Units of the components by name (held joints: ``eps_q<i>``, rad; m for a prismatic joint).
+UNITS: dict[str, str] = {
+    "eps_p1": "m^2",
+    "eps_p2": "m",
+    "eps_n": "m",
+    "eps_b": "m",
+    "eps_o1": "1",
+    "eps_o2": "1",
+    "eps_t": "m",
+}
+
+
+def component_unit(name: str) -> str:
+    """Unit of a component by its name (``eps_q<i>``: rad)."""
+    return UNITS.get(name, "rad")
 
 
 def orthogonal_axes(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -52,27 +88,53 @@ def orthogonal_axes(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 @dataclass(frozen=True)
 class ContourTask:
-    """The constraints that define the desired contour: circle, tool axis and q6.
+    """The constraints that define the desired contour: path, tool axis and held joints.
 
     Attributes
     ----------
-    circle : Circle
+    circle : the paper's circle (sphere and plane components), or None for a curve.
     tool_axis : (3,) unit desired tool axis O_d.
     u1, u2 : (3,) unit vectors orthogonal to O_d (see module docstring).
-    q6 : desired angle of the last joint, rad.
-    q6_index : index of that joint in q.
+    held : indices in q of the held joints (the paper: the last joint).
+    held_values : (len(held),) their desired angles, rad.
+    curve : the path when it is not the paper's circle (local eps_n, eps_b components).
     """
 
-    circle: Circle
+    circle: Circle | None
     tool_axis: FloatArray
     u1: FloatArray
     u2: FloatArray
-    q6: float
-    q6_index: int
+    held: tuple[int, ...]
+    held_values: FloatArray
+    curve: Curve | None = None
+
+    @property
+    def q6(self) -> float:
+        """Desired angle of the first held joint, rad (the paper's q6_d)."""
+        return float(self.held_values[0])
+
+    @property
+    def q6_index(self) -> int:
+        """Index in q of the first held joint (the paper's q6)."""
+        return self.held[0]
+
+    @property
+    def local(self) -> bool:
+        """True when the position components are the local eps_n, eps_b (not a circle)."""
+        return self.circle is None
 
     def components(self, tangential: bool) -> tuple[str, ...]:
         """Names of the components evaluated with or without eps_t."""
-        return COMPONENTS if tangential else COMPONENTS[:5]
+        position = ("eps_n", "eps_b") if self.local else ("eps_p1", "eps_p2")
+        held = tuple(f"eps_q{i + 1}" for i in self.held)
+        return (*position, "eps_o1", "eps_o2", *held, *(("eps_t",) if tangential else ()))
+
+    def distance(self, P: FloatArray) -> FloatArray:
+        """Distance (N,) from tool positions P (N, 3) to the path, m."""
+        if self.circle is not None:
+            return self.circle.distance(P)
+        assert self.curve is not None  # a task has a circle or a curve (built by contour_task)
+        return self.curve.distance(P)
 
     def error(
         self,
@@ -80,6 +142,7 @@ class ContourTask:
         q: FloatArray,
         Pd: FloatArray | None = None,
         tangent: FloatArray | None = None,
+        frame: tuple[FloatArray, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """Contour error eps (p,) and its Jacobian J (p, m) at one configuration.
 
@@ -90,12 +153,42 @@ class ContourTask:
         q : ndarray, shape (m,)
             Joint positions, rad.
         Pd : ndarray, shape (3,), optional
-            Desired tool position at this sample, m.
+            Desired tool position at this sample, m (needed for a curve).
         tangent : ndarray, shape (3,), optional
             Unit path tangent at this sample. With both ``Pd`` and ``tangent`` the tangential
-            component eps_t is appended (p = 6), else p = 5.
+            component eps_t is appended.
+        frame : (ndarray, ndarray), optional
+            Normal n and binormal b (3,) of the local frame at this sample (needed for a curve).
+        """
+        if self.circle is not None and len(self.held) == 1:
+            return self.error_circle(kin, q, Pd, tangent)  # the paper's case, as it always was
+        eps, J = contour_errors_from_poses(
+            self,
+            q[None],
+            kin.P[None],
+            kin.R[None],
+            kin.J[None],
+            None if Pd is None else Pd[None],
+            None if tangent is None else tangent[None],
+            None if frame is None else (frame[0][None], frame[1][None]),
+        )
+        return eps[0], J[0]
+
+    def error_circle(
+        self,
+        kin: Kinematics,
+        q: FloatArray,
+        Pd: FloatArray | None = None,
+        tangent: FloatArray | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`error` for the paper's circle and one held joint, written out per sample.
+
+        Kept as it was before held joints and curves, so that the inverse kinematics of the
+        paper's circle stays bit-identical; the batch :func:`contour_errors_from_poses` is tested
+        against it.
         """
         c = self.circle
+        assert c is not None and len(self.held) == 1
         P = kin.P
         O = kin.R[:, 2]
         d = P - c.center
@@ -124,15 +217,33 @@ class ContourTask:
         return eps, J
 
 
-def contour_task(circle: Circle, tool_axis: FloatArray, q6: float, m: int) -> ContourTask:
-    """Build the task for a circle, a desired tool axis (normalised here) and q6 (last joint)."""
+def contour_task(
+    path: Circle | Curve,
+    tool_axis: FloatArray,
+    q6: float | FloatArray,
+    m: int,
+    held: tuple[int, ...] | None = None,
+) -> ContourTask:
+    """Build the task for a circle or a curve, a desired tool axis and the held joints.
+
+    The tool axis is normalised here. ``held`` (default: the last joint, index m - 1) are held at
+    the angles ``q6`` (rad, one per held joint, or one number for one held joint).
+    """
     axis = np.asarray(tool_axis, dtype=float)
     norm = float(np.linalg.norm(axis))
     if not norm > 1e-12:
         raise InputError(f"tool axis must be a non-zero vector, found {list(axis)}")
     axis = axis / norm
     u1, u2 = orthogonal_axes(axis)
-    return ContourTask(circle, axis, u1, u2, float(q6), m - 1)
+    held = (m - 1,) if held is None else tuple(int(i) for i in held)
+    values = np.atleast_1d(np.asarray(q6, dtype=float)).copy()
+    if values.shape != (len(held),):
+        raise InputError(
+            f"expected one desired angle per held joint ({len(held)}), found {values.size}"
+        )
+    if isinstance(path, Circle):
+        return ContourTask(path, axis, u1, u2, held, values)
+    return ContourTask(None, axis, u1, u2, held, values, path)
 
 
 def contour_errors(
@@ -141,10 +252,11 @@ def contour_errors(
     q: FloatArray,
     Pd: FloatArray | None = None,
     tangent: FloatArray | None = None,
+    frame: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Batch of :meth:`ContourTask.error`: q (N, m) -> eps (N, p), J (N, p, m)."""
     P, R, J6 = robot.kinematics_batch(q)
-    return contour_errors_from_poses(task, q, P, R, J6, Pd, tangent)
+    return contour_errors_from_poses(task, q, P, R, J6, Pd, tangent, frame)
 
 
 def contour_errors_from_poses(
@@ -155,6 +267,7 @@ def contour_errors_from_poses(
     J6: FloatArray,
     Pd: FloatArray | None = None,
     tangent: FloatArray | None = None,
+    frame: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Vectorised :meth:`ContourTask.error` over N samples whose kinematics are known.
 
@@ -167,40 +280,53 @@ def contour_errors_from_poses(
     P, R, J6 : ndarray, shapes (N, 3), (N, 3, 3), (N, 6, m)
         Tool positions (m), orientations and base-frame Jacobians (:meth:`Robot.kinematics_batch`).
     Pd, tangent : ndarray, shape (N, 3), optional
-        Desired points (m) and unit tangents; with both, eps_t is appended (p = 6).
+        Desired points (m) and unit tangents; with both, eps_t is appended.
+    frame : (ndarray, ndarray), shapes (N, 3), optional
+        Normals and binormals of the local frame at the samples; with ``Pd``, required for a
+        curve (eps_n, eps_b), unused for the circle.
 
     Returns
     -------
     eps : ndarray, shape (N, p)
     J : ndarray, shape (N, p, m)
     """
-    c = task.circle
     N, m = q.shape
     tangential = Pd is not None and tangent is not None
-    p = 6 if tangential else 5
-    d = P - c.center
+    n_held = len(task.held)
+    p = 4 + n_held + (1 if tangential else 0)
     O = R[:, :, 2]
     Jv, Jw = J6[:, :3, :], J6[:, 3:, :]
     eps = np.empty((N, p))
     J = np.zeros((N, p, m))
-    eps[:, 0] = np.einsum("ti,ti->t", d, d) - c.radius**2
-    J[:, 0] = 2.0 * np.einsum("ti,tij->tj", d, Jv)
-    eps[:, 1] = d @ c.normal
-    J[:, 1] = np.einsum("i,tij->tj", c.normal, Jv)
+    c = task.circle
+    if c is not None:
+        d = P - c.center
+        eps[:, 0] = np.einsum("ti,ti->t", d, d) - c.radius**2
+        J[:, 0] = 2.0 * np.einsum("ti,tij->tj", d, Jv)
+        eps[:, 1] = d @ c.normal
+        J[:, 1] = np.einsum("i,tij->tj", c.normal, Jv)
+    else:
+        if Pd is None or frame is None:
+            raise ValueError("the local contour error of a curve needs Pd and the local frame")
+        offset = P - Pd
+        for row, axis in ((0, frame[0]), (1, frame[1])):
+            eps[:, row] = np.einsum("ti,ti->t", axis, offset)
+            J[:, row] = np.einsum("ti,tij->tj", axis, Jv)
     for row, u in ((2, task.u1), (3, task.u2)):
         eps[:, row] = O @ u
         J[:, row] = np.einsum("ti,tij->tj", np.cross(O, u), Jw)  # d(u.O) = (O x u).omega
-    eps[:, 4] = q[:, task.q6_index] - task.q6
-    J[:, 4, task.q6_index] = 1.0
+    for h, (index, value) in enumerate(zip(task.held, task.held_values, strict=True)):
+        eps[:, 4 + h] = q[:, index] - value
+        J[:, 4 + h, index] = 1.0
     if Pd is not None and tangent is not None:
-        eps[:, 5] = np.einsum("ti,ti->t", tangent, P - Pd)
-        J[:, 5] = np.einsum("ti,tij->tj", tangent, Jv)
+        eps[:, p - 1] = np.einsum("ti,ti->t", tangent, P - Pd)
+        J[:, p - 1] = np.einsum("ti,tij->tj", tangent, Jv)
     return eps, J
 
 
-def position_contour_error(circle: Circle, P: FloatArray) -> FloatArray:
-    """Distance (N,) from tool positions P (N, 3) to the circle, m."""
-    return circle.distance(P)
+def position_contour_error(path: Circle | ContourTask, P: FloatArray) -> FloatArray:
+    """Distance (N,) from tool positions P (N, 3) to the circle (or the task's path), m."""
+    return path.distance(P)
 
 
 def orientation_contour_error(tool_axis: FloatArray, O: FloatArray) -> FloatArray:
@@ -219,9 +345,7 @@ def reported_errors(
     for k, qk in enumerate(q):
         P[k], R = robot.tool_pose(qk)
         O[k] = R[:, 2]
-    return 1e3 * position_contour_error(task.circle, P), orientation_contour_error(
-        task.tool_axis, O
-    )
+    return 1e3 * position_contour_error(task, P), orientation_contour_error(task.tool_axis, O)
 
 
 def jacobian_rank(

@@ -11,6 +11,7 @@ from ilccf_cli.path._circle import Circle
 from ilccf_cli.path._contour import ContourTask
 from ilccf_cli.path._feedrate import Feedrate
 from ilccf_cli.path._ik import path_ik
+from ilccf_cli.path._segments import local_frames
 from ilccf_cli.robot import Robot
 
 FloatArray = NDArray[np.float64]
@@ -24,13 +25,16 @@ class DesiredPath:
     ----------
     task : the contour constraints.
     feedrate : the arc-length profile.
-    theta : (T + 1,) circle angle, rad.
+    theta : (T + 1,) circle angle, rad (arc length over the radius; for a curve: its arc length,
+        m).
     P : (T + 1, 3) desired tool position, m.
     tangent : (T + 1, 3) unit path tangent.
     q : (T + 1, m) desired joint positions q_d, rad (the first command r_0(k) = q_d(k)).
     ik_residual : (T + 1,) residual norm of the inverse kinematics.
-    sigma_min : (T + 1,) smallest singular value of the row-normalised 5-component constraint
-        Jacobian.
+    sigma_min : (T + 1,) smallest singular value of the row-normalised constraint Jacobian
+        (the components without eps_t).
+    normal, binormal : (T + 1, 3) local frame (n, b) for a curve's eps_n, eps_b; None for the
+        circle.
     """
 
     task: ContourTask
@@ -41,6 +45,15 @@ class DesiredPath:
     q: FloatArray
     ik_residual: FloatArray
     sigma_min: FloatArray
+    normal: FloatArray | None = None
+    binormal: FloatArray | None = None
+
+    @property
+    def frame(self) -> tuple[FloatArray, FloatArray] | None:
+        """(normal, binormal), each (T + 1, 3), for a curve; None for the circle."""
+        if self.normal is None or self.binormal is None:
+            return None
+        return self.normal, self.binormal
 
     @property
     def samples(self) -> int:
@@ -56,14 +69,23 @@ class DesiredPath:
 def build_path(
     robot: Robot, task: ContourTask, feedrate: Feedrate, seed: FloatArray
 ) -> DesiredPath:
-    """Sample the circle along the feedrate, solve the inverse kinematics and check the rank.
+    """Sample the path along the feedrate, solve the inverse kinematics and check the rank.
 
     Raises InputError for a sample out of reach, outside the limits, or where the constraint
     Jacobian loses rank.
     """
-    circle: Circle = task.circle
-    theta = feedrate.s / circle.radius
-    P = circle.point(theta)
-    tangent = circle.tangent(theta)
-    q, residual, sigma = path_ik(robot, task, P, seed)
-    return DesiredPath(task, feedrate, theta, P, tangent, q, residual, sigma)
+    if task.circle is not None:
+        circle: Circle = task.circle
+        theta = feedrate.s / circle.radius
+        P = circle.point(theta)
+        tangent = circle.tangent(theta)
+        q, residual, sigma = path_ik(robot, task, P, seed)
+        return DesiredPath(task, feedrate, theta, P, tangent, q, residual, sigma)
+    curve = task.curve
+    assert curve is not None  # a task has a circle or a curve
+    s = feedrate.s
+    P = curve.point(s)
+    tangent = curve.tangent(s)
+    normal, binormal = local_frames(tangent, P, curve.plane_normal())
+    q, residual, sigma = path_ik(robot, task, P, seed, frames=(normal, binormal))
+    return DesiredPath(task, feedrate, s, P, tangent, q, residual, sigma, normal, binormal)

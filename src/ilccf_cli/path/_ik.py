@@ -1,4 +1,8 @@
-"""Inverse kinematics of the desired path: position, tool axis and q6 (six equations)."""
+"""Inverse kinematics of the desired path: position, tool axis and the held joints.
+
+3 position + 2 tool-axis equations + one per held joint: m equations for m joints when m - 5
+joints are held (the paper: q6 on six joints), so Newton's system is square on every arm.
+"""
 
 from __future__ import annotations
 
@@ -20,15 +24,22 @@ class IKFailure(ValueError):
         self.q = q
 
 
+Frame = tuple[FloatArray, FloatArray] | None
+
+
 def _residual_and_jacobian(
-    robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray
+    robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray, frame: Frame = None
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """IK residual, its Jacobian, the tool axis and the constraint Jacobian at q.
 
-    F (6,) = [P(q) - P; eps_o1; eps_o2; eps_q6], G (6, m) = dF/dq, O (3,), J (5, m) = d eps / dq.
+    F (m,) = [P(q) - P; eps_o1; eps_o2; held], G (m, m) = dF/dq, O (3,), J (p, m) = d eps / dq
+    (p = m - 1 components without eps_t; ``frame`` is the local frame at P for a curve).
     """
     kin = robot.kinematics(q)
-    eps, J = task.error(kin, q)
+    if task.local:
+        eps, J = task.error(kin, q, Pd=P, frame=frame)
+    else:
+        eps, J = task.error(kin, q)
     F = np.concatenate([kin.P - P, eps[2:]])
     G = np.vstack([kin.Jv, J[2:]])
     return F, G, kin.R[:, 2], J
@@ -41,16 +52,17 @@ def solve_pose(
     seed: FloatArray,
     tol: float = 1e-12,
     max_iter: int = 50,
+    frame: Frame = None,
 ) -> tuple[FloatArray, float, FloatArray]:
-    """Newton's method for q with tool position P (m), tool axis O_d and q6 = q6_d.
+    """Newton's method for q with tool position P (m), tool axis O_d and the held joints.
 
     Returns the solution (m,), its residual norm (m and rad mixed, as the equations are) and the
-    5-component constraint Jacobian (5, m) there.
+    constraint Jacobian (m - 1, m) there (``frame``: the local frame at P, for a curve).
     Raises IKFailure if Newton does not converge or lands on the opposite tool axis.
     """
     q = np.array(seed, dtype=float)
     for _ in range(max_iter):
-        F, G, O, J = _residual_and_jacobian(robot, task, q, P)
+        F, G, O, J = _residual_and_jacobian(robot, task, q, P, frame)
         residual = float(np.linalg.norm(F))
         if residual < tol and O @ task.tool_axis > 0.0:
             return q, residual, J
@@ -62,7 +74,7 @@ def solve_pose(
         if largest > 0.2:  # keep Newton inside the region where the linearisation holds
             step *= 0.2 / largest
         q = q + step
-    F, _, O, J = _residual_and_jacobian(robot, task, q, P)
+    F, _, O, J = _residual_and_jacobian(robot, task, q, P, frame)
     residual = float(np.linalg.norm(F))
     if residual < 1e-10 and O @ task.tool_axis > 0.0:
         return q, residual, J
@@ -83,7 +95,12 @@ def _pose(task: ContourTask, P: FloatArray) -> str:
 
 
 def path_ik(
-    robot: Robot, task: ContourTask, P: FloatArray, seed: FloatArray, max_step: float = 0.05
+    robot: Robot,
+    task: ContourTask,
+    P: FloatArray,
+    seed: FloatArray,
+    max_step: float = 0.05,
+    frames: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Joint path q (N, m) through the points P (N, 3), each sample seeded by the previous one.
 
@@ -100,13 +117,15 @@ def path_ik(
     max_step : float
         Largest joint change allowed between consecutive samples, rad (a larger one means the
         solver jumped to another branch).
+    frames : (ndarray, ndarray), shapes (N, 3), optional
+        Normals and binormals of the local frame at the points (a curve's eps_n, eps_b).
 
     Returns
     -------
     q : (N, m) joint positions, rad.
     residual : (N,) residual norm of each solution.
-    sigma_min : (N,) smallest singular value of the row-normalised 5-component constraint
-        Jacobian at each solution (see :func:`jacobian_rank`).
+    sigma_min : (N,) smallest singular value of the row-normalised constraint Jacobian (the
+        m - 1 components without eps_t) at each solution (see :func:`jacobian_rank`).
 
     Raises
     ------
@@ -117,16 +136,17 @@ def path_ik(
     N = len(P)
     q = np.empty((N, robot.m))
     residual = np.empty(N)
-    J = np.empty((N, 5, robot.m))
     names = task.components(tangential=False)
+    J = np.empty((N, len(names), robot.m))
     guess = np.asarray(seed, dtype=float)
     for k in range(N):
+        frame = None if frames is None else (frames[0][k], frames[1][k])
         try:
-            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess)
+            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess, frame=frame)
         except IKFailure as exc:
             # Say why when the constraints themselves are dependent where Newton got stuck.
             where = f"path sample {k} ({_pose(task, P[k])})"
-            _, J_stuck = task.error(robot.kinematics(exc.q), exc.q)
+            J_stuck = _residual_and_jacobian(robot, task, exc.q, P[k], frame)[3]
 
             def label(_: int, where: str = where) -> str:
                 return where

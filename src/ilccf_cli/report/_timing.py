@@ -72,8 +72,9 @@ class TimingInputs:
     r : (T, m) the execution's command, rad.
     kp, kd : (m,) PD gains.
     Pd, tangent : (T + 1, 3) desired points (m) and unit tangents, or None when the design has
-        no tangential component.
+        no tangential component (Pd is also needed by a curve's local components).
     servo_ticks : servo evaluations per learning sample.
+    frames : ((T + 1, 3), (T + 1, 3)) normals and binormals of a curve's local frame, or None.
     """
 
     robot: Robot
@@ -89,6 +90,7 @@ class TimingInputs:
     Pd: FloatArray | None = None
     tangent: FloatArray | None = None
     servo_ticks: int = 1
+    frames: tuple[FloatArray, FloatArray] | None = None
 
 
 @dataclass(frozen=True)
@@ -135,16 +137,26 @@ def _sample_work(
     ticks = inp.servo_ticks
     rnea = pin.rnea
 
+    frames = inp.frames
+    n_held = len(task.held)
+
     def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
         q = y[k + 1]
         kin = robot.kinematics(q)
+        frame = None if frames is None else (frames[0][k + 1], frames[1][k + 1])
         if tangential:
-            return task.error(kin, q, Pd[k + 1], tangent[k + 1])  # type: ignore[index]
+            return task.error(kin, q, Pd[k + 1], tangent[k + 1], frame)  # type: ignore[index]
+        if task.local:
+            return task.error(kin, q, Pd[k + 1], None, frame)  # type: ignore[index]
         return task.error(kin, q)
 
     def theta_of(eps: FloatArray) -> FloatArray:
         theta5, _ = regulator.evaluate_one(eps[:5].tolist())
-        return np.array((*theta5, 1.0) if tangential else theta5)
+        extra = [  # every further held joint gets the q6 system (see simulation.held_theta)
+            regulator.evaluate_one([*eps[:4].tolist(), float(eps[4 + h])])[0][4]
+            for h in range(1, n_held)
+        ]
+        return np.array((*theta5, *extra, 1.0) if tangential else (*theta5, *extra))
 
     def learn(k: int, eps: FloatArray, J: FloatArray, theta: FloatArray) -> None:
         r_next[k] = r[k] + learner.step(eps, J, theta)

@@ -35,10 +35,24 @@ class JointLimits:
 
     @classmethod
     def from_model(cls, model: pin.Model) -> JointLimits:
-        """The limits a pinocchio model carries (read from the URDF's ``<limit>`` tags)."""
+        """The limits a pinocchio model carries (read from the URDF's ``<limit>`` tags).
+
+        Position limits are per joint coordinate (see :mod:`ilccf_cli.robot._model`): a
+        continuous joint (two configuration entries, one coordinate) has none (-inf, inf).
+        """
+        if model.nq == model.nv:
+            lower = np.array(model.lowerPositionLimit, dtype=float)
+            upper = np.array(model.upperPositionLimit, dtype=float)
+        else:
+            lower, upper = np.full(model.nv, -np.inf), np.full(model.nv, np.inf)
+            for i in range(1, model.njoints):
+                joint = model.joints[i]
+                if joint.nq == 1:
+                    lower[joint.idx_v] = model.lowerPositionLimit[joint.idx_q]
+                    upper[joint.idx_v] = model.upperPositionLimit[joint.idx_q]
         return cls(
-            np.array(model.lowerPositionLimit, dtype=float),
-            np.array(model.upperPositionLimit, dtype=float),
+            lower,
+            upper,
             np.array(model.velocityLimit, dtype=float),
             np.array(model.effortLimit, dtype=float),
         )

@@ -29,7 +29,7 @@ def measurement_floor_mm(config: MeasurementConfig, scenario: Scenario, seed: in
     y = np.array([measurement.position(k, q) for k, q in enumerate(path.q)])
     robot, task = scenario.true_robot, path.task
     P = np.array([robot.tool_pose(q)[0] for q in y[1:]])
-    return float(1e3 * np.sqrt(np.mean(position_contour_error(task.circle, P) ** 2)))
+    return float(1e3 * np.sqrt(np.mean(position_contour_error(task, P) ** 2)))
 
 
 def quantization_floor_mm(bits_per_revolution: int, gear_ratio: float, scenario: Scenario) -> float:

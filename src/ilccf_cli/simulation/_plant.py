@@ -4,7 +4,10 @@ Every servo tick the servo reads the (measured) joint state, computes u = Kp (r 
 the demanded torque tau_d = RNEA(nominal, q, qdot, u) (SPEC eq. 2-3); the drive delivers tau_d
 saturated at the true robot's effort limits, tau = clip(tau_d, -effort, effort), and holds it until
 the next tick, while the true rigid-body dynamics are integrated with fixed-step RK4. With infinite
-effort limits the clip is the identity, bit for bit. The learning command r(k) is held over the
+effort limits the clip is the identity, bit for bit. RK4 steps the joint coordinates q (m,), in
+which pinocchio's ``integrate`` is q + h v for every joint kind, continuous joints included (see
+:mod:`ilccf_cli.robot._model`); pinocchio receives ``Robot.configuration(q)`` (q itself on an arm
+without continuous joints). The learning command r(k) is held over the
 learning sample, which spans ``servo_ticks`` servo ticks.
 """
 
@@ -120,11 +123,13 @@ class Plant:
         Q[0], V[0] = q, v
         Y[0] = measurement.position(0, q)
         aba = pin.aba
+        conf_t = self.true_robot.configuration
+        conf_n = self.nominal_robot.configuration
         for k in range(T):
             rk = r[k]
             for n in range(self.servo_ticks):
                 qm, vm = measurement.servo(k * self.servo_ticks + n, q, v)
-                tau_d = pin.rnea(model_n, data_n, qm, vm, kp * (rk - qm) - kd * vm)
+                tau_d = pin.rnea(model_n, data_n, conf_n(qm), vm, kp * (rk - qm) - kd * vm)
                 tau = saturate(tau_d)
                 if n == 0:
                     tau_log[k] = tau
@@ -133,13 +138,13 @@ class Plant:
                     larger = np.abs(tau_d) > np.abs(demand[k])
                     demand[k, larger] = tau_d[larger]
                 for _ in range(self.substeps):
-                    a1 = aba(model_t, data_t, q, v, tau).copy()
+                    a1 = aba(model_t, data_t, conf_t(q), v, tau).copy()
                     q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-                    a2 = aba(model_t, data_t, q2, v2, tau).copy()
+                    a2 = aba(model_t, data_t, conf_t(q2), v2, tau).copy()
                     q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-                    a3 = aba(model_t, data_t, q3, v3, tau).copy()
+                    a3 = aba(model_t, data_t, conf_t(q3), v3, tau).copy()
                     q4, v4 = q + h * v3, v + h * a3
-                    a4 = aba(model_t, data_t, q4, v4, tau)
+                    a4 = aba(model_t, data_t, conf_t(q4), v4, tau)
                     q = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
                     v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             Q[k + 1], V[k + 1] = q, v

@@ -60,13 +60,17 @@ class Design:
 
     @property
     def components(self) -> int:
-        """Number of error components p (5, or 6 with the tangential one)."""
-        return 6 if self.tangential else 5
+        """Number of error components p (m - 1, or m with the tangential one)."""
+        return self.learner.n_components
 
 
 def make_design(learning: LearningDesign, scenario: Scenario) -> Design:
-    """Build the loop and the online learner of a design (SPEC section 3)."""
+    """Build the loop and the online learner of a design (SPEC section 3).
+
+    p = 4 + len(held) components (m - 1: the paper's five on six joints), plus eps_t.
+    """
     kp, kd, ts = scenario.kp, scenario.kd, scenario.ts
+    p5 = 4 + len(scenario.path.task.held)
 
     def base(model: str) -> DiscreteLoop:
         if model == "zoh":
@@ -75,14 +79,14 @@ def make_design(learning: LearningDesign, scenario: Scenario) -> Design:
 
     if isinstance(learning, PaperDesign):
         loop = zoh_loop(kp, kd, ts)
-        return Design("paper", loop, False, TruncatedLearner(loop, learning.n_e, 5))
+        return Design("paper", loop, False, TruncatedLearner(loop, learning.n_e, p5))
     if isinstance(learning, RobustDesign):
         loop = surrogate_loop(base(learning.model))
-        return Design("robust", loop, True, TruncatedLearner(loop, learning.n_e, 6))
+        return Design("robust", loop, True, TruncatedLearner(loop, learning.n_e, p5 + 1))
     loop = base(learning.model)
     if learning.surrogate:
         loop = surrogate_loop(loop)
-    p = 6 if learning.tangential else 5
+    p = p5 + 1 if learning.tangential else p5
     return Design("untruncated", loop, learning.tangential, StateSpaceLearner(loop, p))
 
 
@@ -130,7 +134,7 @@ def reported(scenario: Scenario, q: FloatArray) -> tuple[FloatArray, FloatArray]
     for k, qk in enumerate(q):
         P[k], R = robot.tool_pose(qk)
         O[k] = R[:, 2]
-    e_position = 1e3 * position_contour_error(task.circle, P)
+    e_position = 1e3 * position_contour_error(task, P)
     return e_position, orientation_contour_error(task.tool_axis, O)
 
 
@@ -145,12 +149,15 @@ def _measured_errors(
     robot, task = scenario.true_robot, path.task
     yk = y[1:]
     P, R, J6 = robot.kinematics_batch(yk)
+    frame = None if path.frame is None else (path.frame[0][1:], path.frame[1][1:])
     if tangential:
-        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], path.tangent[1:])
+        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], path.tangent[1:], frame)
+    elif task.local:
+        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], None, frame)
     else:
         eps, J = contour_errors_from_poses(task, yk, P, R, J6)
     O = R[:, :, 2]
-    e_position = 1e3 * position_contour_error(task.circle, P)
+    e_position = 1e3 * position_contour_error(task, P)
     return eps, J, e_position, orientation_contour_error(task.tool_axis, O)
 
 
@@ -263,12 +270,15 @@ def run(
             done.append(execution)
             raise DivergenceError(f"execution {j}: {bound}")
         if settings.learn and design is not None and regulator is not None:
+            n_held = len(path.task.held)
             if j == 0 and settings.universes_from_baseline:
                 observed = np.max(np.abs(eps[:, :5]), axis=0)
+                if n_held > 1:  # one q6 universe for every held joint: the largest of them
+                    observed[4] = np.max(np.abs(eps[:, 4 : 4 + n_held]))
                 regulator = regulator.with_universes(np.maximum(observed, settings.universe_floor))
                 execution.universes = regulator.universes
             out = regulator.evaluate(eps[:, :5])
-            theta = out.theta
+            theta = held_theta(regulator, eps, out.theta, n_held)
             if tangential:  # Theta_t = 1: learning leaves the timing along the path alone (R2)
                 theta = np.hstack([theta, np.ones((T, 1))])
             learner = design.learner
@@ -289,6 +299,26 @@ def run(
             r = execution.r_next
         q0, v0 = response.q[-1].copy(), response.qdot[-1].copy()
     return done
+
+
+def held_theta(
+    regulator: Regulator, eps: FloatArray, theta5: FloatArray, n_held: int
+) -> FloatArray:
+    """Theta (T, 4 + n_held) of the components without eps_t, from the regulator's five.
+
+    The regulator works on the paper's five inputs (eps_p1, eps_p2, eps_o1, eps_o2, eps_q6).
+    Every further held joint i gets the q6 system (Table 3 for ILCCfi) applied to its own error:
+    the regulator is evaluated with eps_q<i> in the fifth input, and its fifth output is that
+    joint's entry. With one held joint this is ``theta5`` itself. The firing strengths stored
+    with a run are those of the first held joint.
+    """
+    if n_held == 1:
+        return theta5
+    columns = [theta5]
+    for h in range(1, n_held):
+        inputs = np.hstack([eps[:, :4], eps[:, 4 + h : 5 + h]])
+        columns.append(regulator.evaluate(inputs).theta[:, 4:5])
+    return np.hstack(columns)
 
 
 def _guard(guard: GuardConfig, e_pos: FloatArray, e_ori: FloatArray) -> str:

@@ -8,9 +8,29 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli.config import LoadedExperiment, check_joint_count
+from ilccf_cli.config._models import (
+    ArcSegment,
+    CircleSegment,
+    LineSegment,
+    PathConfig,
+    PolylineSegment,
+)
 from ilccf_cli.errors import InputError
-from ilccf_cli.path import DesiredPath, build_path, circle_from, contour_task, scurve
-from ilccf_cli.robot import JointLimits, Robot, load_model, perturbed_model
+from ilccf_cli.path import (
+    Curve,
+    DesiredPath,
+    arc_from_center,
+    arc_through,
+    blended_polyline,
+    build_path,
+    chain,
+    circle_from,
+    contour_task,
+    line,
+    scurve,
+    spline_through,
+)
+from ilccf_cli.robot import JointLimits, Robot, load_arm, perturbed_model
 
 FloatArray = NDArray[np.float64]
 
@@ -27,6 +47,8 @@ class Scenario:
     kp, kd : (m,) PD gains.
     path : the desired path.
     servo_ticks : servo ticks per learning sample.
+    locked : joints removed from the URDF's model and their values (rad or m).
+    held_names : names of the held joints, in the order of their components.
     """
 
     true_robot: Robot
@@ -35,6 +57,8 @@ class Scenario:
     kd: FloatArray
     path: DesiredPath
     servo_ticks: int
+    locked: dict[str, float] | None = None
+    held_names: tuple[str, ...] = ()
 
     @property
     def ts(self) -> float:
@@ -106,10 +130,107 @@ def joint_limits(
     return limits
 
 
+def curve_from(path_cfg: PathConfig, where: str) -> Curve:
+    """The path of a ``[[segments]]`` list (mm in the file, m here), checked joint by joint.
+
+    Raises InputError naming the segment (``segments[i]``) that does not join the previous one,
+    an arc or blend that cannot be built, or a blend radius too large for its lines.
+    """
+    assert path_cfg.segments is not None
+    pieces = []
+    for i, seg in enumerate(path_cfg.segments):
+        label = f"segments[{i}] ({seg.kind})"
+        here = f"{where}: {label}"
+        if isinstance(seg, LineSegment):
+            parts = [line(np.array(seg.start_mm) * 1e-3, np.array(seg.end_mm) * 1e-3, here)]
+        elif isinstance(seg, ArcSegment):
+            a, b = np.array(seg.start_mm) * 1e-3, np.array(seg.end_mm) * 1e-3
+            if (seg.center_mm is None) == (seg.through_mm is None):
+                raise InputError(f"{here}: expected either center_mm (with normal) or through_mm")
+            if seg.through_mm is not None:
+                parts = [arc_through(a, np.array(seg.through_mm) * 1e-3, b, here)]
+            else:
+                if seg.normal is None:
+                    raise InputError(f"{here}: center_mm needs normal (the axis of rotation)")
+                c = np.array(seg.center_mm) * 1e-3
+                parts = [arc_from_center(a, b, c, np.array(seg.normal), here)]
+        elif isinstance(seg, CircleSegment):
+            a = np.array(seg.start_mm) * 1e-3
+            c = np.array(seg.center_mm) * 1e-3
+            parts = [arc_from_center(a, a, c, np.array(seg.normal), here)]
+        elif isinstance(seg, PolylineSegment):
+            points = [np.array(p) * 1e-3 for p in seg.points_mm]
+            parts = list(blended_polyline(points, seg.blend_radius_mm * 1e-3, here))
+        else:
+            parts = [spline_through([np.array(p) * 1e-3 for p in seg.points_mm], here)]
+        pieces.extend((label, piece) for piece in parts)
+    try:
+        return chain(pieces)
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
+
+
+def held_joints(loaded: LoadedExperiment, robot: Robot) -> tuple[tuple[int, ...], FloatArray]:
+    """Indices and desired angles of the held joints, checked against the joint count.
+
+    m joints need m - 5 held ones (the paper: q6 of six), so that with the two position, two
+    orientation and the tangential component H = J C B is square. Raises InputError naming the
+    field and the joints.
+    """
+    m, names = robot.m, robot.joint_names
+    where = loaded.line_of(loaded.robot_file, ("held_joints",))
+    if m < 6:
+        raise InputError(
+            f"{loaded.urdf_file}: {m} movable joints ({', '.join(names)}) after locking; the "
+            "contour task needs at least 6 (3 position, 2 tool-axis equations and a held joint)"
+        )
+    chosen = loaded.robot.held_joints
+    if chosen is None:
+        if m != 6:
+            raise InputError(
+                f"{where}: field 'held_joints': {m} joints need {m - 5} held joints (m - 5) so "
+                f"that H is square, and there is no default beyond six joints; name them, e.g. "
+                f"held_joints = [{', '.join(repr(n) for n in names[-(m - 5) :])}]"
+            )
+        chosen = [names[-1]]
+    for name in chosen:
+        if name not in names:
+            raise InputError(
+                f"{where}: field 'held_joints': '{name}' is not a movable joint; the joints are "
+                f"{', '.join(names)}"
+            )
+    if len(set(chosen)) != len(chosen):
+        raise InputError(f"{where}: field 'held_joints': a joint is named twice: {chosen}")
+    if len(chosen) != m - 5:
+        raise InputError(
+            f"{where}: field 'held_joints': {m} joints allow exactly {m - 5} held joints (m - 5: "
+            f"the other components are 2 position, 2 tool axis and the tangential one), found "
+            f"{len(chosen)} ({', '.join(chosen)})"
+        )
+    held = tuple(names.index(name) for name in chosen)
+    o = loaded.path.orientation
+    if o.held_rad is not None:
+        if len(o.held_rad) != len(held):
+            raise InputError(
+                f"{loaded.line_of(loaded.path_file, ('orientation', 'held_rad'))}: field "
+                f"'orientation.held_rad': expected {len(held)} entries (one per held joint: "
+                f"{', '.join(chosen)}), found {len(o.held_rad)}"
+            )
+        values = np.array(o.held_rad, dtype=float)
+    elif len(held) == 1:
+        values = np.array([o.q6_rad])
+    else:
+        raise InputError(
+            f"{loaded.path_file}: field 'orientation.held_rad': {len(held)} held joints "
+            f"({', '.join(chosen)}) need one desired angle each; q6_rad holds only one"
+        )
+    return held, values
+
+
 def build_scenario(loaded: LoadedExperiment) -> Scenario:
     """Load the URDF, build true and nominal robots, sample the path and check it."""
     robot_cfg, path_cfg = loaded.robot, loaded.path
-    model = load_model(loaded.urdf_file)
+    model, locked = load_arm(loaded.urdf_file, robot_cfg.locked_joints)
     try:
         true_robot = Robot(model, robot_cfg.tool_frame)
     except InputError as exc:
@@ -136,14 +257,19 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
             f"found {servo_rate:g}"
         )
 
-    c = path_cfg.circle
-    circle = circle_from(np.array(c.center_mm) * 1e-3, c.radius_mm * 1e-3, np.array(c.normal))
+    held, held_values = held_joints(loaded, true_robot)
     o = path_cfg.orientation
-    task = contour_task(circle, np.array(o.tool_axis), o.q6_rad, true_robot.m)
+    c = path_cfg.circle
+    if c is not None:
+        circle = circle_from(np.array(c.center_mm) * 1e-3, c.radius_mm * 1e-3, np.array(c.normal))
+        task = contour_task(circle, np.array(o.tool_axis), held_values, true_robot.m, held)
+        length = circle.circumference
+    else:
+        curve = curve_from(path_cfg, str(loaded.path_file))
+        task = contour_task(curve, np.array(o.tool_axis), held_values, true_robot.m, held)
+        length = curve.length
     f = path_cfg.feedrate
-    feedrate = scurve(
-        circle.circumference, f.v_max_mm_s * 1e-3, f.a_max_mm_s2 * 1e-3, f.j_max_mm_s3 * 1e-3, ts
-    )
+    feedrate = scurve(length, f.v_max_mm_s * 1e-3, f.a_max_mm_s2 * 1e-3, f.j_max_mm_s3 * 1e-3, ts)
     try:
         path = build_path(true_robot, task, feedrate, np.array(path_cfg.ik.seed_rad))
     except InputError as exc:
@@ -159,4 +285,6 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
         np.array(robot_cfg.gains.kd),
         path,
         int(round(ticks)),
+        locked,
+        tuple(true_robot.joint_names[i] for i in held),
     )

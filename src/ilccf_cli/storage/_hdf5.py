@@ -8,7 +8,10 @@ Layout (also in the README)::
                                    config_files (JSON {path: TOML/URDF text})
     /path                   datasets time (T+1,) s, P (T+1, 3) m, tangent (T+1, 3), q (T+1, m)
                             rad, center_m (3,) m, normal (3,), tool_axis (3,), each with `unit`;
-                            attrs: radius_m, q6_rad, joint_names
+                            attrs: radius_m, q6_rad, joint_names; a path of segments adds
+                            kind = "segments", frame_normal and frame_binormal (T+1, 3) and has
+                            radius_m = 0; an arm with locked or several held joints adds
+                            held_joints, locked_joints (JSON) and held_rad (h,) rad
     /limits                 datasets lower, upper (m,) rad, velocity (m,) rad/s, effort (m,) N m
     /executions/<j>         j = 0 is the baseline; datasets below; attrs: index, kind, metrics,
                             diverged, fallback_count
@@ -61,6 +64,9 @@ PATH_UNITS: dict[str, str] = {
     "center_m": "m",
     "normal": "1",
     "tool_axis": "1",
+    "frame_normal": "1",
+    "frame_binormal": "1",
+    "held_rad": "rad",
 }
 LIMIT_UNITS: dict[str, str] = {"lower": "rad", "upper": "rad", "velocity": "rad/s", "effort": "N m"}
 #: Second axis of the (samples, columns) datasets: the name of its dimension scale.
