@@ -77,5 +77,10 @@ def universe_floor(config: MeasurementConfig, scenario: Scenario) -> FloatArray:
     delta = encoder_step(q.bits_per_revolution, q.gear_ratio)
     path, robot = scenario.path, scenario.true_robot
     P, R, J6 = robot.kinematics_batch(path.q)
-    _, J = contour_errors_from_poses(path.task, path.q, P, R, J6)
-    return 4.0 * delta * np.max(np.abs(J), axis=(0, 2))
+    if path.task.local:
+        _, J = contour_errors_from_poses(path.task, path.q, P, R, J6, path.P, None, path.frame)
+    else:
+        _, J = contour_errors_from_poses(path.task, path.q, P, R, J6)
+    floor = 4.0 * delta * np.max(np.abs(J), axis=(0, 2))
+    # Every held joint shares the q6 universe (simulation.held_theta): the largest of their floors.
+    return np.append(floor[:4], np.max(floor[4:]))
