@@ -121,7 +121,7 @@ def check_timing(
         Pd=path.P if design.tangential or path.task.local else None,
         tangent=path.tangent if design.tangential else None,
         servo_ticks=scenario.servo_ticks,
-        frames=path.frame,
+        s_desired=path.theta if path.task.local else None,
     )
     say.print(f"timing {repeats} pass(es) of each kind over the {T} samples…")
     result = time_online_work(inputs, passes=repeats)

@@ -24,18 +24,21 @@ q_i,d (i counted from 1): 2 position + 2 orientation + (m - 5) held + the tangen
 p = m, and H = J C B is square for every m (the paper's design, without eps_t, has p = m - 1).
 
 Any other path (segments). The sphere and the plane are the circle's global constraints. For a
-curve that is not a circle the error is defined locally, at the desired point P_d(k) and its frame
-(t, n, b) (see ``_segments.py``):
+curve that is not a circle the error is defined locally, at the foot point C(s*) of the measured
+point P (the path's point nearest to P, near the sample's desired arc length) and the frame
+(t, n, b) there (see ``_segments.py``):
 
 ======  =====================  =====  ==============================================
-eps_n   n . (P - P_d)          m      normal offset
-eps_b   b . (P - P_d)          m      binormal offset
+eps_n   n . (P - C(s*))        m      normal offset
+eps_b   b . (P - C(s*))        m      binormal offset
+eps_t   s* - s(k)              m      arc-length lag (R2), gradient t(s*) on the curve
 ======  =====================  =====  ==============================================
 
-Their zero set near P_d is the line through P_d along t, which is the curve to first order. On a
-circle (n inward, b the plane normal) the two forms agree to first order: with P = P_d + delta,
-eps_p1 = |P_d - c + delta|^2 - R^2 = -2 R (n . delta) + |delta|^2 = -2 R eps_n + O(|delta|^2), and
-eps_p2 = b . (P - c) = eps_b exactly (``tests/test_segments.py`` checks both).
+Both vanish exactly on the curve near the desired point, and their gradient is (n, b) at the foot
+point. On a circle (n inward, b the plane normal) the two forms agree to first order: with
+P = C + delta, delta = eps_n n + eps_b b, eps_p1 = |C - c + delta|^2 - R^2 = -2 R eps_n +
+|delta|^2 = -2 R eps_n + O(|delta|^2), and eps_p2 = b . (P - c) = eps_b exactly
+(``tests/test_segments.py`` checks both).
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ from numpy.typing import NDArray
 
 from ilccf_cli.errors import InputError
 from ilccf_cli.path._circle import Circle
-from ilccf_cli.path._segments import Curve
+from ilccf_cli.path._segments import Curve, FrameTable, frame_table
 from ilccf_cli.robot import Kinematics, Robot
 
 FloatArray = NDArray[np.float64]
@@ -98,6 +101,7 @@ class ContourTask:
     held : indices in q of the held joints (the paper: the last joint).
     held_values : (len(held),) their desired angles, rad.
     curve : the path when it is not the paper's circle (local eps_n, eps_b components).
+    table : the curve's points and frames every 10 um (foot points).
     """
 
     circle: Circle | None
@@ -107,6 +111,7 @@ class ContourTask:
     held: tuple[int, ...]
     held_values: FloatArray
     curve: Curve | None = None
+    table: FrameTable | None = None
 
     @property
     def q6(self) -> float:
@@ -142,7 +147,7 @@ class ContourTask:
         q: FloatArray,
         Pd: FloatArray | None = None,
         tangent: FloatArray | None = None,
-        frame: tuple[FloatArray, FloatArray] | None = None,
+        s_desired: float | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """Contour error eps (p,) and its Jacobian J (p, m) at one configuration.
 
@@ -157,8 +162,9 @@ class ContourTask:
         tangent : ndarray, shape (3,), optional
             Unit path tangent at this sample. With both ``Pd`` and ``tangent`` the tangential
             component eps_t is appended.
-        frame : (ndarray, ndarray), optional
-            Normal n and binormal b (3,) of the local frame at this sample (needed for a curve).
+        s_desired : float, optional
+            Desired arc length at this sample, m, near which the foot point is sought (needed
+            for a curve).
         """
         if self.circle is not None and len(self.held) == 1:
             return self.error_circle(kin, q, Pd, tangent)  # the paper's case, as it always was
@@ -170,7 +176,7 @@ class ContourTask:
             kin.J[None],
             None if Pd is None else Pd[None],
             None if tangent is None else tangent[None],
-            None if frame is None else (frame[0][None], frame[1][None]),
+            None if s_desired is None else np.array([s_desired]),
         )
         return eps[0], J[0]
 
@@ -243,7 +249,7 @@ def contour_task(
         )
     if isinstance(path, Circle):
         return ContourTask(path, axis, u1, u2, held, values)
-    return ContourTask(None, axis, u1, u2, held, values, path)
+    return ContourTask(None, axis, u1, u2, held, values, path, frame_table(path))
 
 
 def contour_errors(
@@ -252,11 +258,11 @@ def contour_errors(
     q: FloatArray,
     Pd: FloatArray | None = None,
     tangent: FloatArray | None = None,
-    frame: tuple[FloatArray, FloatArray] | None = None,
+    s_desired: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Batch of :meth:`ContourTask.error`: q (N, m) -> eps (N, p), J (N, p, m)."""
     P, R, J6 = robot.kinematics_batch(q)
-    return contour_errors_from_poses(task, q, P, R, J6, Pd, tangent, frame)
+    return contour_errors_from_poses(task, q, P, R, J6, Pd, tangent, s_desired)
 
 
 def contour_errors_from_poses(
@@ -267,7 +273,7 @@ def contour_errors_from_poses(
     J6: FloatArray,
     Pd: FloatArray | None = None,
     tangent: FloatArray | None = None,
-    frame: tuple[FloatArray, FloatArray] | None = None,
+    s_desired: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Vectorised :meth:`ContourTask.error` over N samples whose kinematics are known.
 
@@ -281,9 +287,9 @@ def contour_errors_from_poses(
         Tool positions (m), orientations and base-frame Jacobians (:meth:`Robot.kinematics_batch`).
     Pd, tangent : ndarray, shape (N, 3), optional
         Desired points (m) and unit tangents; with both, eps_t is appended.
-    frame : (ndarray, ndarray), shapes (N, 3), optional
-        Normals and binormals of the local frame at the samples; with ``Pd``, required for a
-        curve (eps_n, eps_b), unused for the circle.
+    s_desired : ndarray, shape (N,), optional
+        Desired arc length of each sample, m: the foot points are sought near it. Required for
+        a curve (eps_n, eps_b), unused for the circle.
 
     Returns
     -------
@@ -306,10 +312,11 @@ def contour_errors_from_poses(
         eps[:, 1] = d @ c.normal
         J[:, 1] = np.einsum("i,tij->tj", c.normal, Jv)
     else:
-        if Pd is None or frame is None:
-            raise ValueError("the local contour error of a curve needs Pd and the local frame")
-        offset = P - Pd
-        for row, axis in ((0, frame[0]), (1, frame[1])):
+        if s_desired is None or task.table is None:
+            raise ValueError("the local contour error of a curve needs the desired arc length")
+        s_star, C, t_star, n, b = task.table.foot(P, s_desired)
+        offset = P - C
+        for row, axis in ((0, n), (1, b)):
             eps[:, row] = np.einsum("ti,ti->t", axis, offset)
             J[:, row] = np.einsum("ti,tij->tj", axis, Jv)
     for row, u in ((2, task.u1), (3, task.u2)):
@@ -318,7 +325,10 @@ def contour_errors_from_poses(
     for h, (index, value) in enumerate(zip(task.held, task.held_values, strict=True)):
         eps[:, 4 + h] = q[:, index] - value
         J[:, 4 + h, index] = 1.0
-    if Pd is not None and tangent is not None:
+    if tangential and c is None:  # a curve: the arc-length lag of the foot point
+        eps[:, p - 1] = s_star - s_desired
+        J[:, p - 1] = np.einsum("ti,tij->tj", t_star, Jv)
+    elif Pd is not None and tangent is not None:
         eps[:, p - 1] = np.einsum("ti,ti->t", tangent, P - Pd)
         J[:, p - 1] = np.einsum("ti,tij->tj", tangent, Jv)
     return eps, J

@@ -87,5 +87,5 @@ def build_path(
     P = curve.point(s)
     tangent = curve.tangent(s)
     normal, binormal = local_frames(tangent, P, curve.plane_normal())
-    q, residual, sigma = path_ik(robot, task, P, seed, frames=(normal, binormal))
+    q, residual, sigma = path_ik(robot, task, P, seed, s_desired=s)
     return DesiredPath(task, feedrate, s, P, tangent, q, residual, sigma, normal, binormal)

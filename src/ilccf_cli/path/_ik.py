@@ -24,20 +24,17 @@ class IKFailure(ValueError):
         self.q = q
 
 
-Frame = tuple[FloatArray, FloatArray] | None
-
-
 def _residual_and_jacobian(
-    robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray, frame: Frame = None
+    robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray, s_desired: float | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """IK residual, its Jacobian, the tool axis and the constraint Jacobian at q.
 
     F (m,) = [P(q) - P; eps_o1; eps_o2; held], G (m, m) = dF/dq, O (3,), J (p, m) = d eps / dq
-    (p = m - 1 components without eps_t; ``frame`` is the local frame at P for a curve).
+    (p = m - 1 components without eps_t; ``s_desired``: the arc length of P, for a curve).
     """
     kin = robot.kinematics(q)
     if task.local:
-        eps, J = task.error(kin, q, Pd=P, frame=frame)
+        eps, J = task.error(kin, q, Pd=P, s_desired=s_desired)
     else:
         eps, J = task.error(kin, q)
     F = np.concatenate([kin.P - P, eps[2:]])
@@ -52,17 +49,17 @@ def solve_pose(
     seed: FloatArray,
     tol: float = 1e-12,
     max_iter: int = 50,
-    frame: Frame = None,
+    s_desired: float | None = None,
 ) -> tuple[FloatArray, float, FloatArray]:
     """Newton's method for q with tool position P (m), tool axis O_d and the held joints.
 
     Returns the solution (m,), its residual norm (m and rad mixed, as the equations are) and the
-    constraint Jacobian (m - 1, m) there (``frame``: the local frame at P, for a curve).
+    constraint Jacobian (m - 1, m) there (``s_desired``: the arc length of P, for a curve).
     Raises IKFailure if Newton does not converge or lands on the opposite tool axis.
     """
     q = np.array(seed, dtype=float)
     for _ in range(max_iter):
-        F, G, O, J = _residual_and_jacobian(robot, task, q, P, frame)
+        F, G, O, J = _residual_and_jacobian(robot, task, q, P, s_desired)
         residual = float(np.linalg.norm(F))
         if residual < tol and O @ task.tool_axis > 0.0:
             return q, residual, J
@@ -74,7 +71,7 @@ def solve_pose(
         if largest > 0.2:  # keep Newton inside the region where the linearisation holds
             step *= 0.2 / largest
         q = q + step
-    F, _, O, J = _residual_and_jacobian(robot, task, q, P, frame)
+    F, _, O, J = _residual_and_jacobian(robot, task, q, P, s_desired)
     residual = float(np.linalg.norm(F))
     if residual < 1e-10 and O @ task.tool_axis > 0.0:
         return q, residual, J
@@ -100,7 +97,7 @@ def path_ik(
     P: FloatArray,
     seed: FloatArray,
     max_step: float = 0.05,
-    frames: tuple[FloatArray, FloatArray] | None = None,
+    s_desired: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Joint path q (N, m) through the points P (N, 3), each sample seeded by the previous one.
 
@@ -117,8 +114,8 @@ def path_ik(
     max_step : float
         Largest joint change allowed between consecutive samples, rad (a larger one means the
         solver jumped to another branch).
-    frames : (ndarray, ndarray), shapes (N, 3), optional
-        Normals and binormals of the local frame at the points (a curve's eps_n, eps_b).
+    s_desired : ndarray, shape (N,), optional
+        Arc lengths of the points, m (a curve's eps_n, eps_b are taken at foot points near them).
 
     Returns
     -------
@@ -140,13 +137,13 @@ def path_ik(
     J = np.empty((N, len(names), robot.m))
     guess = np.asarray(seed, dtype=float)
     for k in range(N):
-        frame = None if frames is None else (frames[0][k], frames[1][k])
+        s_k = None if s_desired is None else float(s_desired[k])
         try:
-            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess, frame=frame)
+            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess, s_desired=s_k)
         except IKFailure as exc:
             # Say why when the constraints themselves are dependent where Newton got stuck.
             where = f"path sample {k} ({_pose(task, P[k])})"
-            J_stuck = _residual_and_jacobian(robot, task, exc.q, P[k], frame)[3]
+            J_stuck = _residual_and_jacobian(robot, task, exc.q, P[k], s_k)[3]
 
             def label(_: int, where: str = where) -> str:
                 return where

@@ -18,11 +18,26 @@ and a blend that needs more than the line has is an error (the blend radius is t
 Pieces must join: each starts within 1e-3 mm of where the previous one ends, and its tangent
 there turns by less than 1e-3 rad (a corner at speed would ask for infinite acceleration; blend it).
 
-The local frame (t, n, b) along the samples answers the contour error of any curve (see
+The local frame (t, n, b) along the path answers the contour error of any curve (see
 ``_contour.py``): for a planar path b is the plane's normal, constant, and n = b x t, so the frame
 runs on unchanged through straight segments, where the Frenet normal is undefined. A path that is
 not planar gets a rotation-minimising frame (double reflection, Wang et al., ACM TOG 27(1), 2008),
 also continuous through straight parts.
+
+Foot points. The local error is taken at the foot point of the measured tool point P: the point
+C(s*) of the path nearest to P, searched within ``window`` metres of arc length around the
+sample's desired arc length s(k) (so that a figure-eight's other branch, which passes the same
+point half a path later, is never taken), on a table of points every 10 um with the exact
+distance to the chords beside the nearest one. Taken at the time-scheduled point P_d(k) instead,
+n(k) . (P - P_d(k)) would mix the tangential lag into the normal component wherever the frame
+turns, and where the curvature steps (a line meeting an arc) the learning would see a kink of
+size kappa v (t . (P - P_d)) per sample in eps_n: on the rounded square that made one-sample
+command spikes of 1.2 rad. At the foot point, t . (P - C(s*)) = 0 and the gradient of
+n(s*) . (P - C(s*)) with respect to P is exactly n(s*) (the terms from ds*/dP multiply
+t . (P - C(s*)) = 0), so J = n(s*)^T Jv, b(s*)^T Jv. The tangential component of a curve is
+the arc-length lag s* - s(k) (gradient t(s*) on the curve): with the tangent of the scheduled
+point instead, a tool
+lagging behind a corner would have t(k) along n(s*), and H would lose rank there.
 """
 
 from __future__ import annotations
@@ -334,6 +349,74 @@ class Curve:
             t = np.clip(np.einsum("ij,ij->i", P - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
             best = np.minimum(best, np.linalg.norm(P - (a + t[:, None] * ab), axis=1))
         return best
+
+
+@dataclass(frozen=True)
+class FrameTable:
+    """The path every ``spacing`` metres with its local frame, for foot points and frames.
+
+    Attributes
+    ----------
+    s : (M,) arc lengths, m, from 0 to the length.
+    P, t, n, b : (M, 3) points (m), unit tangents, normals and binormals there.
+    """
+
+    s: FloatArray
+    P: FloatArray
+    t: FloatArray
+    n: FloatArray
+    b: FloatArray
+
+    def foot(
+        self, P: FloatArray, s_hint: FloatArray, window: float = 0.01, chunk: int = 128
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Foot points of P (N, 3) near the arc lengths s_hint (N,): s* (N,), C(s*), t, n, b.
+
+        The nearest table point within ``window`` m of arc length of s_hint, then the exact
+        projection on the chord before or after it (whichever is nearer); the frame is
+        interpolated along that chord and re-orthonormalised against its tangent.
+        """
+        P = np.asarray(P, dtype=float)
+        M = len(self.s)
+        step = float(self.s[1] - self.s[0])
+        half = max(1, int(np.ceil(window / step)))
+        centre = np.clip(np.rint(np.asarray(s_hint, dtype=float) / step).astype(int), 0, M - 1)
+        offsets = np.arange(-half, half + 1)
+        nearest = np.empty(len(P), dtype=int)
+        for lo in range(0, len(P), chunk):
+            idx = np.clip(centre[lo : lo + chunk, None] + offsets[None, :], 0, M - 1)
+            d2 = np.sum((self.P[idx] - P[lo : lo + chunk, None, :]) ** 2, axis=2)
+            nearest[lo : lo + chunk] = idx[np.arange(len(idx)), np.argmin(d2, axis=1)]
+        best_d = np.full(len(P), np.inf)
+        i0 = np.zeros(len(P), dtype=int)
+        w = np.zeros(len(P))
+        for a_index in (nearest - 1, nearest):
+            a_index = np.clip(a_index, 0, M - 2)
+            a, b = self.P[a_index], self.P[a_index + 1]
+            ab = b - a
+            u = np.clip(np.einsum("ij,ij->i", P - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+            d = np.linalg.norm(P - (a + u[:, None] * ab), axis=1)
+            better = d < best_d
+            best_d[better], i0[better], w[better] = d[better], a_index[better], u[better]
+        wc = w[:, None]
+        C = (1 - wc) * self.P[i0] + wc * self.P[i0 + 1]
+        t = (1 - wc) * self.t[i0] + wc * self.t[i0 + 1]
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        n = (1 - wc) * self.n[i0] + wc * self.n[i0 + 1]
+        n -= np.einsum("ij,ij->i", n, t)[:, None] * t
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        s_star = (1 - w) * self.s[i0] + w * self.s[i0 + 1]
+        return s_star, C, t, n, np.cross(t, n)
+
+
+def frame_table(curve: Curve, spacing: float = 1e-5) -> FrameTable:
+    """The :class:`FrameTable` of a curve, a point every ``spacing`` m or closer."""
+    count = max(2, int(np.ceil(curve.length / spacing)) + 1)
+    s = np.linspace(0.0, curve.length, count)
+    P = curve.point(s)
+    t = curve.tangent(s)
+    n, b = local_frames(t, P, curve.plane_normal())
+    return FrameTable(s, P, t, n, b)
 
 
 def chain(pieces: Sequence[tuple[str, Piece]]) -> Curve:

@@ -74,7 +74,7 @@ class TimingInputs:
     Pd, tangent : (T + 1, 3) desired points (m) and unit tangents, or None when the design has
         no tangential component (Pd is also needed by a curve's local components).
     servo_ticks : servo evaluations per learning sample.
-    frames : ((T + 1, 3), (T + 1, 3)) normals and binormals of a curve's local frame, or None.
+    s_desired : (T + 1,) desired arc length of a curve's samples, m (foot points), or None.
     """
 
     robot: Robot
@@ -90,7 +90,7 @@ class TimingInputs:
     Pd: FloatArray | None = None
     tangent: FloatArray | None = None
     servo_ticks: int = 1
-    frames: tuple[FloatArray, FloatArray] | None = None
+    s_desired: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -137,17 +137,17 @@ def _sample_work(
     ticks = inp.servo_ticks
     rnea = pin.rnea
 
-    frames = inp.frames
+    s_desired = inp.s_desired
     n_held = len(task.held)
 
     def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
         q = y[k + 1]
         kin = robot.kinematics(q)
-        frame = None if frames is None else (frames[0][k + 1], frames[1][k + 1])
+        s_k = None if s_desired is None else float(s_desired[k + 1])
         if tangential:
-            return task.error(kin, q, Pd[k + 1], tangent[k + 1], frame)  # type: ignore[index]
+            return task.error(kin, q, Pd[k + 1], tangent[k + 1], s_k)  # type: ignore[index]
         if task.local:
-            return task.error(kin, q, Pd[k + 1], None, frame)  # type: ignore[index]
+            return task.error(kin, q, Pd[k + 1], None, s_k)  # type: ignore[index]
         return task.error(kin, q)
 
     def theta_of(eps: FloatArray) -> FloatArray:

@@ -78,7 +78,7 @@ def universe_floor(config: MeasurementConfig, scenario: Scenario) -> FloatArray:
     path, robot = scenario.path, scenario.true_robot
     P, R, J6 = robot.kinematics_batch(path.q)
     if path.task.local:
-        _, J = contour_errors_from_poses(path.task, path.q, P, R, J6, path.P, None, path.frame)
+        _, J = contour_errors_from_poses(path.task, path.q, P, R, J6, path.P, None, path.theta)
     else:
         _, J = contour_errors_from_poses(path.task, path.q, P, R, J6)
     floor = 4.0 * delta * np.max(np.abs(J), axis=(0, 2))

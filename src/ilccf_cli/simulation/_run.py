@@ -149,11 +149,11 @@ def _measured_errors(
     robot, task = scenario.true_robot, path.task
     yk = y[1:]
     P, R, J6 = robot.kinematics_batch(yk)
-    frame = None if path.frame is None else (path.frame[0][1:], path.frame[1][1:])
+    s_d = path.theta[1:] if task.local else None  # a curve: foot points near s(k)
     if tangential:
-        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], path.tangent[1:], frame)
+        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], path.tangent[1:], s_d)
     elif task.local:
-        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], None, frame)
+        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], None, s_d)
     else:
         eps, J = contour_errors_from_poses(task, yk, P, R, J6)
     O = R[:, :, 2]
