@@ -21,6 +21,7 @@ from ilccf_cli.learning import (
     surrogate_loop,
     zoh_loop,
 )
+from ilccf_cli.path import contour_errors
 from ilccf_cli.robot import JointLimits
 
 ExperimentArg = Annotated[
@@ -93,6 +94,7 @@ def validate(experiment: ExperimentArg) -> None:
     summary.add_row("σmin constraint Jacobian", f"{np.min(path.sigma_min):.4f}", "row-normalised")
     summary.add_row("servo", f"{scenario.servo_ticks} tick(s) per sample", "")
     console.print(summary)
+    _print_task(prepared)
     learning = loaded.config.learning
     console.print(
         f"learning: design [bold]{learning.design}[/], {learning.iterations} iterations, "
@@ -100,6 +102,48 @@ def validate(experiment: ExperimentArg) -> None:
         + (" (universes from the baseline)" if prepared.universes_from_baseline else "")
     )
     console.print("[green]valid[/]")
+
+
+def _print_task(prepared: Any) -> None:
+    """Joints held and locked, the contour components and the rank of H = J C B along the path.
+
+    H is evaluated at the desired joint path (every sample), with the design's components (with
+    eps_t when the design has it) and the design loop's C B; its rank is counted after scaling
+    each row to unit norm (components in different units), singular values above 1e-6.
+    """
+    scenario, design = prepared.scenario, prepared.design
+    path, robot = scenario.path, scenario.true_robot
+    task = path.task
+    locked = scenario.locked or {}
+    console.print(
+        f"joints: {robot.m} moving; held: {', '.join(scenario.held_names)} (at "
+        f"{', '.join(f'{v:g}' for v in task.held_values)} rad, the q6 system of a fuzzy "
+        "regulator applies to each); locked: "
+        + (", ".join(f"{name} = {value:g}" for name, value in locked.items()) or "none")
+        + (
+            f"; continuous: {', '.join(robot.joint_names[i] for i in robot.continuous)}"
+            if robot.continuous
+            else ""
+        )
+    )
+    names = task.components(design.tangential)
+    kind = "local (foot point) normal and binormal" if task.local else "sphere and plane"
+    console.print(f"components ({len(names)}, position: {kind}): {', '.join(names)}")
+    tangential = design.tangential
+    s_d = path.theta if task.local else None
+    Pd = path.P if tangential or task.local else None
+    _, J = contour_errors(
+        robot, task, path.q, Pd, path.tangent if tangential else None, s_desired=s_d
+    )
+    H = J @ (design.loop.C @ design.loop.B)
+    H = H / np.linalg.norm(H, axis=2, keepdims=True)
+    sv = np.linalg.svd(H, compute_uv=False)
+    rank = np.sum(sv > 1e-6, axis=1)
+    console.print(
+        f"rank of H = J C B along the path: {int(rank.min())} of {len(names)} "
+        f"({'square' if len(names) == robot.m else f'{len(names)} x {robot.m}'}; smallest "
+        f"singular value after row scaling {float(sv[:, -1].min()):.4f})"
+    )
 
 
 def _limits_table(limits: JointLimits, names: tuple[str, ...], q: Any, ts: float) -> Table:

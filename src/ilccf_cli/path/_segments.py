@@ -359,6 +359,7 @@ class FrameTable:
     ----------
     s : (M,) arc lengths, m, from 0 to the length.
     P, t, n, b : (M, 3) points (m), unit tangents, normals and binormals there.
+    curve : the curve itself (foot points are refined on it).
     """
 
     s: FloatArray
@@ -366,6 +367,13 @@ class FrameTable:
     t: FloatArray
     n: FloatArray
     b: FloatArray
+    curve: Curve
+
+    def _on_curve(self, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Points and unit tangents (N, 3) at s (N,), along the end tangents beyond the ends."""
+        inside = np.clip(s, 0.0, self.curve.length)
+        t = self.curve.tangent(inside)
+        return self.curve.point(inside) + (s - inside)[:, None] * t, t
 
     def foot(
         self, P: FloatArray, s_hint: FloatArray, window: float = 0.01, chunk: int = 128
@@ -394,18 +402,28 @@ class FrameTable:
             a_index = np.clip(a_index, 0, M - 2)
             a, b = self.P[a_index], self.P[a_index + 1]
             ab = b - a
-            u = np.clip(np.einsum("ij,ij->i", P - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+            u = np.einsum("ij,ij->i", P - a, ab) / np.einsum("ij,ij->i", ab, ab)
+            # Before the start and past the end the path goes on along its end tangents, so that
+            # a tool lagging behind the start has a foot point (and a lag) of its own.
+            lo = np.where(a_index == 0, -np.inf, 0.0)
+            hi = np.where(a_index == M - 2, np.inf, 1.0)
+            u = np.minimum(np.maximum(u, lo), hi)
             d = np.linalg.norm(P - (a + u[:, None] * ab), axis=1)
             better = d < best_d
             best_d[better], i0[better], w[better] = d[better], a_index[better], u[better]
-        wc = w[:, None]
-        C = (1 - wc) * self.P[i0] + wc * self.P[i0 + 1]
-        t = (1 - wc) * self.t[i0] + wc * self.t[i0 + 1]
-        t /= np.linalg.norm(t, axis=1, keepdims=True)
-        n = (1 - wc) * self.n[i0] + wc * self.n[i0 + 1]
+        s_star = (1 - w) * self.s[i0] + w * self.s[i0 + 1]
+        # The chord's direction differs from the tangent by up to kappa spacing / 2 (1e-3 rad on
+        # a 5 mm arc): one Gauss-Newton step on the curve itself makes t . (P - C) vanish to
+        # second order, so that the gradient of n . (P - C) is n (tests check it against finite
+        # differences).
+        for _ in range(2):
+            C, t = self._on_curve(s_star)
+            s_star = s_star + np.einsum("ij,ij->i", P - C, t)
+        C, t = self._on_curve(s_star)
+        wf = np.clip(w, 0.0, 1.0)[:, None]  # the frame stays the end's beyond the ends
+        n = (1 - wf) * self.n[i0] + wf * self.n[i0 + 1]
         n -= np.einsum("ij,ij->i", n, t)[:, None] * t
         n /= np.linalg.norm(n, axis=1, keepdims=True)
-        s_star = (1 - w) * self.s[i0] + w * self.s[i0 + 1]
         return s_star, C, t, n, np.cross(t, n)
 
 
@@ -416,7 +434,7 @@ def frame_table(curve: Curve, spacing: float = 1e-5) -> FrameTable:
     P = curve.point(s)
     t = curve.tangent(s)
     n, b = local_frames(t, P, curve.plane_normal())
-    return FrameTable(s, P, t, n, b)
+    return FrameTable(s, P, t, n, b, curve)
 
 
 def chain(pieces: Sequence[tuple[str, Piece]]) -> Curve:
