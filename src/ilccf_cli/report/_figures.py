@@ -120,8 +120,42 @@ def nice_factor(x: float) -> float:
     return max(f * power for f in (1.0, 2.0, 5.0) if f * power <= x)
 
 
+def nearest_on_polyline(P: FloatArray, reference: FloatArray) -> FloatArray:
+    """Nearest points (N, 3) to P (N, 3) on the polyline through ``reference`` (M, 3), m."""
+    from scipy.spatial import cKDTree
+
+    P = np.asarray(P, dtype=float)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(reference, axis=0), axis=1) > 0.0])
+    X = reference[keep]
+    if len(X) < 2:
+        return np.broadcast_to(X[0], P.shape).copy()
+    _, index = cKDTree(X).query(np.where(np.isfinite(P), P, 0.0))
+    best = np.full(len(P), np.inf)
+    out = np.empty_like(P)
+    for lo in (np.clip(index - 1, 0, len(X) - 2), np.clip(index, 0, len(X) - 2)):
+        a, ab = X[lo], X[lo + 1] - X[lo]
+        u = np.clip(np.einsum("ij,ij->i", P - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+        C = a + u[:, None] * ab
+        d = np.linalg.norm(P - C, axis=1)
+        better = d < best
+        best[better], out[better] = d[better], C[better]
+    return out
+
+
+def path_size(run: RunData) -> float:
+    """The radius of the run's circle, or half the largest extent of its desired path, m."""
+    if run.radius > 0.0:
+        return float(run.radius)
+    return 0.5 * float(np.max(np.ptp(run.P_desired, axis=0)))
+
+
 def magnified(
-    P: FloatArray, center: FloatArray, radius: float, normal: FloatArray, factor: float
+    P: FloatArray,
+    center: FloatArray,
+    radius: float,
+    normal: FloatArray,
+    factor: float,
+    reference: FloatArray | None = None,
 ) -> FloatArray:
     """Points (N, 3) moved away from their nearest circle point by ``factor`` times the distance.
 
@@ -137,11 +171,17 @@ def magnified(
         Normal of the circle's plane.
     factor : float
         Magnification of the deviation from the circle (0 gives the nearest circle points).
+    reference : ndarray, shape (M, 3), optional
+        For a path that is not a circle (radius 0): its desired points, m; the nearest point is
+        then the nearest point of the polyline through them.
 
     Returns
     -------
     ndarray, shape (N, 3)
     """
+    if radius == 0.0 and reference is not None:
+        nearest = nearest_on_polyline(P, reference)
+        return nearest + factor * (P - nearest)
     n = np.asarray(normal, dtype=float)
     n = n / np.linalg.norm(n)
     d = np.asarray(P, dtype=float) - center
@@ -194,8 +234,13 @@ def path3d_figure(
     n1 = n1 - (n1 @ n) * n
     n1 = n1 / np.linalg.norm(n1)
     n2 = np.cross(n, n1)
-    circle = c + R * (np.cos(theta)[:, None] * n1 + np.sin(theta)[:, None] * n2)
-    ax.plot(*(scale * circle.T), color="black", lw=1.4, ls="--", label="desired circle")
+    if R > 0.0:
+        circle = c + R * (np.cos(theta)[:, None] * n1 + np.sin(theta)[:, None] * n2)
+        ax.plot(*(scale * circle.T), color="black", lw=1.4, ls="--", label="desired circle")
+    else:  # a path of segments: its desired points
+        circle = run.P_desired
+        ax.plot(*(scale * circle.T), color="black", lw=1.4, ls="--", label="desired path")
+    size = path_size(run)
     colours = ("tab:red", "tab:blue", "tab:green", "tab:purple")
     extent = [scale * circle]
     for i, ((label, P), colour) in enumerate(zip(curves, colours, strict=False)):
@@ -203,8 +248,8 @@ def path3d_figure(
         if factors is not None:
             factor = factors[i]
         else:
-            factor = nice_factor(R / 6.0 / worst) if worst > 0.0 else 1.0
-        M = scale * magnified(P, c, R, n, factor)
+            factor = nice_factor(size / 6.0 / worst) if worst > 0.0 else 1.0
+        M = scale * magnified(P, c, R, n, factor, run.P_desired)
         extent.append(M[np.all(np.isfinite(M), axis=1)])
         text = f"{label}: deviation ×{factor:g} (max {scale * worst:.3g} mm)"
         ax.plot(*M.T, color=colour, lw=1.0, label=text)
@@ -213,10 +258,10 @@ def path3d_figure(
     k = max(1, len(run.P_desired) // 10)
     direction = run.P_desired[k] - run.P_desired[0]
     if np.linalg.norm(direction) > 0.0:  # direction of travel
-        arrow = scale * 0.4 * R * direction / np.linalg.norm(direction)
+        arrow = scale * 0.4 * size * direction / np.linalg.norm(direction)
         ax.quiver(*start, *arrow, color="black", lw=1.2, arrow_length_ratio=0.3)
     ax.scatter(*(scale * c), color="0.3", marker="+", s=40, depthshade=False)
-    normal_tip = scale * 0.5 * R * n
+    normal_tip = scale * 0.5 * size * n
     ax.quiver(*(scale * c), *normal_tip, color="0.3", lw=1.0, arrow_length_ratio=0.2)
     ax.text(*(scale * c + 1.15 * normal_tip), "n", color="0.3")
     ax.set_xlabel("x (mm)")
@@ -226,15 +271,16 @@ def path3d_figure(
     _equal_limits(ax, np.vstack(extent))
     ax.view_init(elev=22.0, azim=15.0)
     status = "" if run.status == "complete" else f" [{run.status}]"
-    ax.set_title(f"{name}{status}: tool path around the circle (paper Figure 5)")
+    what = "the circle" if R > 0.0 else "the path"
+    ax.set_title(f"{name}{status}: tool path around {what} (paper Figure 5)")
     ax.legend(loc="upper left", fontsize="small")
     return _save(fig, out)
 
 
 def largest_deviation(run: RunData, P: FloatArray) -> float:
-    """Largest distance (m) of the points P (N, 3) from the run's circle (0 for no points)."""
+    """Largest distance (m) of the points P (N, 3) from the run's path (0 for no points)."""
     c, R, n = run.center, run.radius, run.normal / np.linalg.norm(run.normal)
-    deviation = np.linalg.norm(P - magnified(P, c, R, n, 0.0), axis=1)
+    deviation = np.linalg.norm(P - magnified(P, c, R, n, 0.0, run.P_desired), axis=1)
     return float(np.nanmax(deviation)) if len(deviation) else 0.0
 
 
@@ -249,7 +295,9 @@ def common_factors(
     worst: dict[int, float] = {}
     for i, curves in positions.items():
         for role, (_, P) in enumerate(curves):
-            worst[role] = max(worst.get(role, 0.0), largest_deviation(runs[i], P) / runs[i].radius)
+            worst[role] = max(
+                worst.get(role, 0.0), largest_deviation(runs[i], P) / path_size(runs[i])
+            )
     factor = {role: nice_factor(1.0 / 6.0 / w) if w > 0.0 else 1.0 for role, w in worst.items()}
     return {i: [factor[role] for role in range(len(curves))] for i, curves in positions.items()}
 

@@ -245,10 +245,11 @@ def robot_from_run(run: RunData) -> Any | None:
     """
     import pinocchio as pin
 
-    from ilccf_cli.robot import Robot
+    from ilccf_cli.robot import Robot, lock_joints, mimic_joints
 
     urdf = [text for name, text in run.config_files.items() if name.endswith(".urdf")]
     frames = []
+    locked: dict[str, float] = {}
     for name, text in run.config_files.items():
         if name.endswith(".toml"):
             try:
@@ -257,10 +258,13 @@ def robot_from_run(run: RunData) -> Any | None:
                 continue
             if isinstance(data.get("tool_frame"), str) and "urdf" in data:
                 frames.append(data["tool_frame"])
+                if isinstance(data.get("locked_joints"), dict):
+                    locked = data["locked_joints"]
     if len(urdf) != 1 or len(frames) != 1:
         return None
     try:
         model = pin.buildModelFromXML(urdf[0])
+        model, _ = lock_joints(model, locked, mimic_joints(urdf[0]), "the run's URDF")
         return Robot(model, frames[0])
     except (RuntimeError, ValueError, InputError):
         return None
