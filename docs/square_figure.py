@@ -1,4 +1,4 @@
-"""Draw docs/square_r5_case1.png from a run of configs/experiments/square_r5_case1_fixed_rho025.toml.
+"""Draw docs/square_r5_case1.png from a run of experiments/square_r5_case1_fixed_rho025.toml.
 
     ilccf learn configs/experiments/square_r5_case1_fixed_rho025.toml -o runs/square.h5
     python docs/square_figure.py runs/square.h5 docs/square_r5_case1.png
@@ -27,6 +27,7 @@ CENTRE = np.array([14.14214, 1278.14214]) * 1e-3
 
 
 def main(run_file: str, out: str) -> None:
+    """Write the figure of the run file ``run_file`` to the PNG ``out``."""
     run = load_run(Path(run_file))
     robot = robot_from_run(run)
     Pd = run.P_desired[1:]

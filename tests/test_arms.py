@@ -235,6 +235,6 @@ def test_rounded_square_baseline_error_is_largest_on_the_corner_arcs(
 
 
 def on_corner_arcs(P: np.ndarray) -> np.ndarray:
-    """Samples of the square_r5 path on a corner blend: beyond 20 mm from the centre on both axes."""
+    """Samples of the square_r5 path on a corner blend: 20 mm from the centre on both axes."""
     d = np.abs(P[:, :2] - np.array([14.14214, 1278.14214]) * 1e-3)
     return (d[:, 0] > 0.020) & (d[:, 1] > 0.020)
