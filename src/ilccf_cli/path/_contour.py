@@ -148,6 +148,7 @@ class ContourTask:
         Pd: FloatArray | None = None,
         tangent: FloatArray | None = None,
         s_desired: float | None = None,
+        at_desired: bool = False,
     ) -> tuple[FloatArray, FloatArray]:
         """Contour error eps (p,) and its Jacobian J (p, m) at one configuration.
 
@@ -165,6 +166,8 @@ class ContourTask:
         s_desired : float, optional
             Desired arc length at this sample, m, near which the foot point is sought (needed
             for a curve).
+        at_desired : bool
+            See :func:`contour_errors_from_poses`.
         """
         if self.circle is not None and len(self.held) == 1:
             return self.error_circle(kin, q, Pd, tangent)  # the paper's case, as it always was
@@ -177,6 +180,7 @@ class ContourTask:
             None if Pd is None else Pd[None],
             None if tangent is None else tangent[None],
             None if s_desired is None else np.array([s_desired]),
+            at_desired,
         )
         return eps[0], J[0]
 
@@ -274,6 +278,7 @@ def contour_errors_from_poses(
     Pd: FloatArray | None = None,
     tangent: FloatArray | None = None,
     s_desired: FloatArray | None = None,
+    at_desired: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """Vectorised :meth:`ContourTask.error` over N samples whose kinematics are known.
 
@@ -290,6 +295,9 @@ def contour_errors_from_poses(
     s_desired : ndarray, shape (N,), optional
         Desired arc length of each sample, m: the foot points are sought near it. Required for
         a curve (eps_n, eps_b), unused for the circle.
+    at_desired : bool
+        For a curve: take the frame at s_desired itself instead of at the foot point of P (the
+        same when P is the desired point, as in the inverse kinematics; no search).
 
     Returns
     -------
@@ -314,7 +322,11 @@ def contour_errors_from_poses(
     else:
         if s_desired is None or task.table is None:
             raise ValueError("the local contour error of a curve needs the desired arc length")
-        s_star, C, t_star, n, b = task.table.foot(P, s_desired)
+        if at_desired:  # P is on the path at s_desired (the inverse kinematics): no search
+            s_star = np.asarray(s_desired, dtype=float)
+            C, t_star, n, b = task.table.at(s_star)
+        else:
+            s_star, C, t_star, n, b = task.table.foot(P, s_desired)
         offset = P - C
         for row, axis in ((0, n), (1, b)):
             eps[:, row] = np.einsum("ti,ti->t", axis, offset)

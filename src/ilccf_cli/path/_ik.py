@@ -34,7 +34,7 @@ def _residual_and_jacobian(
     """
     kin = robot.kinematics(q)
     if task.local:
-        eps, J = task.error(kin, q, Pd=P, s_desired=s_desired)
+        eps, J = task.error(kin, q, Pd=P, s_desired=s_desired, at_desired=True)
     else:
         eps, J = task.error(kin, q)
     F = np.concatenate([kin.P - P, eps[2:]])

@@ -27,17 +27,21 @@ also continuous through straight parts.
 Foot points. The local error is taken at the foot point of the measured tool point P: the point
 C(s*) of the path nearest to P, searched within ``window`` metres of arc length around the
 sample's desired arc length s(k) (so that a figure-eight's other branch, which passes the same
-point half a path later, is never taken), on a table of points every 10 um with the exact
-distance to the chords beside the nearest one. Taken at the time-scheduled point P_d(k) instead,
-n(k) . (P - P_d(k)) would mix the tangential lag into the normal component wherever the frame
-turns, and where the curvature steps (a line meeting an arc) the learning would see a kink of
-size kappa v (t . (P - P_d)) per sample in eps_n: on the rounded square that made one-sample
+point half a path later, is never taken): the nearest of the path's points every 10 um, then
+Gauss-Newton on the curve (see :meth:`FrameTable.foot`). Taken at the time-scheduled point P_d(k)
+instead, n(k) . (P - P_d(k)) would mix the tangential lag into the normal component wherever the
+frame turns, and where the curvature steps (a line meeting an arc) the learning would see a kink
+of size kappa v (t . (P - P_d)) per sample in eps_n: on the rounded square that made one-sample
 command spikes of 1.2 rad. At the foot point, t . (P - C(s*)) = 0 and the gradient of
 n(s*) . (P - C(s*)) with respect to P is exactly n(s*) (the terms from ds*/dP multiply
-t . (P - C(s*)) = 0), so J = n(s*)^T Jv, b(s*)^T Jv. The tangential component of a curve is
-the arc-length lag s* - s(k) (gradient t(s*) on the curve): with the tangent of the scheduled
-point instead, a tool
-lagging behind a corner would have t(k) along n(s*), and H would lose rank there.
+t . (P - C(s*)) = 0), so J = n(s*)^T Jv, b(s*)^T Jv. The tangential component of a curve is the
+arc-length lag s* - s(k) (gradient t(s*) on the curve): with the tangent of the scheduled point
+instead, a tool lagging behind a corner would have t(k) along n(s*), and H would lose rank there.
+
+The foot point is well defined while the error is small against the radius of curvature. Where
+P is nearly as far from two parts of the path (near the centre of a tight arc) the foot jumps
+between them and the frame with it: keep the baseline error well below the radius of curvature
+(the shipped contours run at 50 mm/s for that).
 """
 
 from __future__ import annotations
@@ -295,20 +299,29 @@ class Curve:
         """Points (N, 3), m, at arc lengths s (N,) along the path."""
         index, local = self._split(s)
         out = np.empty((len(local), 3))
-        for i, piece in enumerate(self.pieces):
+        for i in np.unique(index):
             mask = index == i
-            if mask.any():
-                out[mask] = piece.point(local[mask])
+            out[mask] = self.pieces[i].point(local[mask])
         return out
+
+    def point_tangent(self, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`point` and :meth:`tangent` at once (one split of s into pieces)."""
+        index, local = self._split(s)
+        P = np.empty((len(local), 3))
+        t = np.empty((len(local), 3))
+        for i in np.unique(index):
+            mask = index == i
+            piece = self.pieces[i]
+            P[mask], t[mask] = piece.point(local[mask]), piece.tangent(local[mask])
+        return P, t
 
     def tangent(self, s: FloatArray) -> FloatArray:
         """Unit tangents (N, 3) at arc lengths s (N,)."""
         index, local = self._split(s)
         out = np.empty((len(local), 3))
-        for i, piece in enumerate(self.pieces):
+        for i in np.unique(index):
             mask = index == i
-            if mask.any():
-                out[mask] = piece.tangent(local[mask])
+            out[mask] = self.pieces[i].tangent(local[mask])
         return out
 
     def dense(self, spacing: float = 1e-5) -> FloatArray:
@@ -372,59 +385,85 @@ class FrameTable:
     def _on_curve(self, s: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Points and unit tangents (N, 3) at s (N,), along the end tangents beyond the ends."""
         inside = np.clip(s, 0.0, self.curve.length)
-        t = self.curve.tangent(inside)
-        return self.curve.point(inside) + (s - inside)[:, None] * t, t
+        C, t = self.curve.point_tangent(inside)
+        return C + (s - inside)[:, None] * t, t
+
+    def at(self, s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """C(s), t, n, b (N, 3) at the arc lengths s (N,) themselves (no search)."""
+        s = np.asarray(s, dtype=float)
+        C, t = self._on_curve(s)
+        return C, t, *self._frame(s, t)
+
+    def _frame(self, s: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """n, b (N, 3) at s (N,): the table's n interpolated, made orthogonal to t."""
+        step = float(self.s[1] - self.s[0])
+        M = len(self.s)
+        x = np.clip(s / step, 0.0, M - 1.0)
+        i0 = np.minimum(np.floor(x).astype(int), M - 2)
+        wf = (x - i0)[:, None]
+        n = (1 - wf) * self.n[i0] + wf * self.n[i0 + 1]
+        n -= np.einsum("ij,ij->i", n, t)[:, None] * t
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        return n, np.cross(t, n)
 
     def foot(
-        self, P: FloatArray, s_hint: FloatArray, window: float = 0.01, chunk: int = 128
+        self, P: FloatArray, s_hint: FloatArray, window: float = 0.01, coarse: float = 1e-5
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         """Foot points of P (N, 3) near the arc lengths s_hint (N,): s* (N,), C(s*), t, n, b.
 
-        The nearest table point within ``window`` m of arc length of s_hint, then the exact
-        projection on the chord before or after it (whichever is nearer); the frame is
-        interpolated along that chord and re-orthonormalised against its tangent.
+        The nearest of the table's points every ``coarse`` m within ``window`` m of arc length
+        of s_hint (default: every table point; a coarser first search is faster but, where P is
+        far from a tight arc and two feet are nearly as near, it can pick the other one: that
+        made the figure-eight's learning diverge at iteration 2), the nearest fine table point
+        beside it, the projection on the fine chord before or after that, then Gauss-Newton on
+        the curve itself, s <- s + t(s) . (P - C(s)), two steps: the chord's direction differs
+        from the tangent by up to kappa spacing / 2, and the steps make t . (P - C) vanish to
+        well below that, so that the gradient of n . (P - C) is n (tests check it against finite
+        differences). The frame n is interpolated in the fine table and re-orthonormalised
+        against t(s*); b = t x n. Before the start and past the end the path goes on along its
+        end tangents (with the end's frame), so that a tool lagging behind the start has a foot
+        point, and a lag, of its own.
         """
-        P = np.asarray(P, dtype=float)
+        P = np.atleast_2d(np.asarray(P, dtype=float))
         M = len(self.s)
         step = float(self.s[1] - self.s[0])
-        half = max(1, int(np.ceil(window / step)))
+        stride = max(1, int(round(coarse / step)))
+        half = max(1, int(np.ceil(window / (stride * step))))
         centre = np.clip(np.rint(np.asarray(s_hint, dtype=float) / step).astype(int), 0, M - 1)
-        offsets = np.arange(-half, half + 1)
+        offsets = stride * np.arange(-half, half + 1)
         nearest = np.empty(len(P), dtype=int)
-        for lo in range(0, len(P), chunk):
-            idx = np.clip(centre[lo : lo + chunk, None] + offsets[None, :], 0, M - 1)
-            d2 = np.sum((self.P[idx] - P[lo : lo + chunk, None, :]) ** 2, axis=2)
-            nearest[lo : lo + chunk] = idx[np.arange(len(idx)), np.argmin(d2, axis=1)]
+        fine = np.arange(-stride, stride + 1)
+        for lo in range(0, len(P), 256):
+            Pc = P[lo : lo + 256, None, :]
+            idx = np.clip(centre[lo : lo + 256, None] + offsets[None, :], 0, M - 1)
+            rows = np.arange(len(idx))
+            coarse_best = idx[rows, np.argmin(np.sum((self.P[idx] - Pc) ** 2, axis=2), axis=1)]
+            idx = np.clip(coarse_best[:, None] + fine[None, :], 0, M - 1)
+            nearest[lo : lo + 256] = idx[
+                rows, np.argmin(np.sum((self.P[idx] - Pc) ** 2, axis=2), axis=1)
+            ]
         best_d = np.full(len(P), np.inf)
-        i0 = np.zeros(len(P), dtype=int)
-        w = np.zeros(len(P))
+        s_star = self.s[nearest].copy()
         for a_index in (nearest - 1, nearest):
             a_index = np.clip(a_index, 0, M - 2)
             a, b = self.P[a_index], self.P[a_index + 1]
             ab = b - a
             u = np.einsum("ij,ij->i", P - a, ab) / np.einsum("ij,ij->i", ab, ab)
-            # Before the start and past the end the path goes on along its end tangents, so that
-            # a tool lagging behind the start has a foot point (and a lag) of its own.
-            lo = np.where(a_index == 0, -np.inf, 0.0)
-            hi = np.where(a_index == M - 2, np.inf, 1.0)
-            u = np.minimum(np.maximum(u, lo), hi)
+            lo_u = np.where(a_index == 0, -np.inf, 0.0)
+            hi_u = np.where(a_index == M - 2, np.inf, 1.0)
+            u = np.minimum(np.maximum(u, lo_u), hi_u)
             d = np.linalg.norm(P - (a + u[:, None] * ab), axis=1)
             better = d < best_d
-            best_d[better], i0[better], w[better] = d[better], a_index[better], u[better]
-        s_star = (1 - w) * self.s[i0] + w * self.s[i0 + 1]
-        # The chord's direction differs from the tangent by up to kappa spacing / 2 (1e-3 rad on
-        # a 5 mm arc): one Gauss-Newton step on the curve itself makes t . (P - C) vanish to
-        # second order, so that the gradient of n . (P - C) is n (tests check it against finite
-        # differences).
+            best_d[better] = d[better]
+            s_star[better] = self.s[a_index[better]] + u[better] * step
+        # The chord's foot is within kappa step^2 of the curve's: the Gauss-Newton steps only
+        # correct that, each bounded by one table step (far from a tight arc, kappa |P - C|
+        # near 1, an unbounded step would overshoot).
         for _ in range(2):
             C, t = self._on_curve(s_star)
-            s_star = s_star + np.einsum("ij,ij->i", P - C, t)
+            s_star = s_star + np.clip(np.einsum("ij,ij->i", P - C, t), -step, step)
         C, t = self._on_curve(s_star)
-        wf = np.clip(w, 0.0, 1.0)[:, None]  # the frame stays the end's beyond the ends
-        n = (1 - wf) * self.n[i0] + wf * self.n[i0 + 1]
-        n -= np.einsum("ij,ij->i", n, t)[:, None] * t
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        return s_star, C, t, n, np.cross(t, n)
+        return s_star, C, t, *self._frame(s_star, t)
 
 
 def frame_table(curve: Curve, spacing: float = 1e-5) -> FrameTable:
