@@ -165,3 +165,43 @@ def test_path_segments_config_errors_name_the_segment(tmp_path: Path) -> None:
     file.write_text(file.read_text().replace("blend_radius_mm = 5.0", "blend_radius_mm = 40.0"))
     with pytest.raises(InputError, match=r"segments\[0\] \(polyline\): blend radius 40 mm"):
         build_scenario(load_experiment(configs / "experiments/square_r5_case1_fixed_rho025.toml"))
+
+
+BROKEN = """sample_time_s = 0.001
+
+[[segments]]
+kind = "line"
+start_mm = [0.0, 1253.0, 153.0]
+end_mm = [30.0, 1253.0, 153.0]
+
+[[segments]]
+kind = "line"
+start_mm = [30.0, 1254.0, 153.0]
+end_mm = [60.0, 1254.0, 153.0]
+
+[feedrate]
+v_max_mm_s = 50.0
+a_max_mm_s2 = 300.0
+j_max_mm_s3 = 1485.0
+
+[ik]
+seed_rad = [-0.011, -1.415, 0.632, 0.0, -0.787, 0.0]
+"""
+
+
+def test_validate_says_in_one_line_which_segment_does_not_join(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from ilccf_cli.cli import app
+
+    configs = tmp_path / "configs"
+    shutil.copytree(CONFIGS, configs)
+    (configs / "paths/square_r5.toml").write_text(BROKEN)
+    result = CliRunner().invoke(
+        app, ["validate", str(configs / "experiments/square_r5_case1_fixed_rho025.toml")]
+    )
+    assert result.exit_code == 2
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    text = " ".join(result.output.split())
+    assert "segments[1] (line) does not join segments[0] (line)" in text and "1 mm from" in text
+    assert len(lines) <= 3  # one message (wrapped by the terminal width at most)

@@ -112,5 +112,7 @@ def check_joint_count(loaded: LoadedExperiment, joints: int) -> None:
         if len(values) != joints:
             raise InputError(
                 f"{loaded.line_of(where, field)}: field '{'.'.join(field)}': expected {joints} "
-                f"entries (one per joint of {loaded.urdf_file.name}), found {len(values)}"
+                f"entries (one per moving joint of {loaded.urdf_file.name}"
+                + (", after locked_joints" if loaded.robot.locked_joints else "")
+                + f"), found {len(values)}"
             )

@@ -64,7 +64,10 @@ KINK_TOLERANCE_RAD = 1e-3
 class Piece(Protocol):
     """One smooth piece of a path, parametrised by arc length."""
 
-    length: float
+    @property
+    def length(self) -> float:
+        """Arc length of the piece, m."""
+        ...
 
     def point(self, s: FloatArray) -> FloatArray:
         """Points (N, 3), m, at arc lengths s (N,) from the piece's start."""

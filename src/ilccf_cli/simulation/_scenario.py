@@ -19,6 +19,7 @@ from ilccf_cli.errors import InputError
 from ilccf_cli.path import (
     Curve,
     DesiredPath,
+    Piece,
     arc_from_center,
     arc_through,
     blended_polyline,
@@ -137,10 +138,11 @@ def curve_from(path_cfg: PathConfig, where: str) -> Curve:
     an arc or blend that cannot be built, or a blend radius too large for its lines.
     """
     assert path_cfg.segments is not None
-    pieces = []
+    pieces: list[tuple[str, Piece]] = []
     for i, seg in enumerate(path_cfg.segments):
         label = f"segments[{i}] ({seg.kind})"
         here = f"{where}: {label}"
+        parts: list[Piece]
         if isinstance(seg, LineSegment):
             parts = [line(np.array(seg.start_mm) * 1e-3, np.array(seg.end_mm) * 1e-3, here)]
         elif isinstance(seg, ArcSegment):
