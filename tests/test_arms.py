@@ -238,3 +238,23 @@ def on_corner_arcs(P: np.ndarray) -> np.ndarray:
     """Samples of the square_r5 path on a corner blend: 20 mm from the centre on both axes."""
     d = np.abs(P[:, :2] - np.array([14.14214, 1278.14214]) * 1e-3)
     return (d[:, 0] > 0.020) & (d[:, 1] > 0.020)
+
+
+FLOATING = """<robot name="float">
+  <link name="base"/>
+  <link name="body"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0"
+    iyz="0"/></inertial></link>
+  <joint name="free_base" type="floating"><parent link="base"/><child link="body"/></joint>
+</robot>
+"""
+
+
+def test_unsupported_joint_is_refused_by_name_with_what_is_supported(tmp_path: Path) -> None:
+    file = tmp_path / "float.urdf"
+    file.write_text(FLOATING)
+    with pytest.raises(
+        InputError,
+        match="joint 'free_base' is a JointModelFreeFlyer joint; "
+        "ilccf supports revolute, prismatic and continuous joints",
+    ):
+        load_arm(file)
