@@ -258,3 +258,31 @@ def test_unsupported_joint_is_refused_by_name_with_what_is_supported(tmp_path: P
         "ilccf supports revolute, prismatic and continuous joints",
     ):
         load_arm(file)
+
+
+def test_every_held_joint_gets_the_q6_system_applied_to_its_own_error() -> None:
+    from ilccf_cli.config._fuzzy import load_regulator
+    from ilccf_cli.simulation._run import held_theta
+
+    regulator = load_regulator(CONFIGS / "fuzzy/ilccfi_paper.toml")
+    rng = np.random.default_rng(5)
+    eps = rng.uniform(-1, 1, (50, 7)) * np.array([2.5e-5, 1.2e-3, 5e-5, 1.2e-3, 3.1e-4, 3e-4, 1])
+    theta5 = regulator.evaluate(eps[:, :5]).theta
+    theta = held_theta(regulator, eps, theta5, n_held=2)
+    assert theta.shape == (50, 6) and np.array_equal(theta[:, :5], theta5)
+    own = regulator.evaluate(np.hstack([eps[:, :4], eps[:, 5:6]])).theta[:, 4]
+    assert np.array_equal(theta[:, 5], own)  # Table 3 on eps_q7, not a copy of rho_q3
+    assert not np.allclose(theta[:, 5], theta[:, 4])
+    assert held_theta(regulator, eps[:, :6], theta5, n_held=1) is theta5  # six joints: as before
+
+
+def test_designs_have_m_minus_1_or_m_components_on_the_panda(tmp_path: Path) -> None:
+    from ilccf_cli.cli._prepare import prepare
+
+    loaded = load_experiment(CONFIGS / "experiments/panda_case1_fixed_rho025.toml")
+    assert prepare(loaded).design.components == 7  # robust: 6 + eps_t, H is 7 x 7
+    text = (CONFIGS / "experiments/case1_paper_design.toml").read_text()
+    text = text.replace('"../robots/ra610.toml"', f'"{CONFIGS}/robots/panda.toml"')
+    text = text.replace('"../paths/circle_r20.toml"', f'"{CONFIGS}/paths/panda_circle_r20.toml"')
+    (tmp_path / "paper.toml").write_text(text)
+    assert prepare(load_experiment(tmp_path / "paper.toml")).design.components == 6

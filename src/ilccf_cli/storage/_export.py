@@ -30,6 +30,8 @@ _EPS_UNITS = {
     "eps_o1": "1",
     "eps_o2": "1",
     "eps_q6": "rad",
+    "eps_n": "m",
+    "eps_b": "m",
     "eps_t": "m",
 }
 
@@ -94,7 +96,9 @@ def execution_table(group: h5py.Group, labels: dict[str, list[str]]) -> Table:
             values[first : first + len(block)] = block[:, i]
             columns[column] = values
             if name == "eps" and axis == "component":
-                units[column] = _EPS_UNITS.get(labels["component"][i], "")
+                component = labels["component"][i]
+                held = "rad" if component.startswith("eps_q") else ""  # every held joint
+                units[column] = _EPS_UNITS.get(component, held)
             else:
                 units[column] = unit
     return Table(int(group.attrs.get("index", -1)), columns, units)
