@@ -286,3 +286,36 @@ def test_designs_have_m_minus_1_or_m_components_on_the_panda(tmp_path: Path) -> 
     text = text.replace('"../paths/circle_r20.toml"', f'"{CONFIGS}/paths/panda_circle_r20.toml"')
     (tmp_path / "paper.toml").write_text(text)
     assert prepare(load_experiment(tmp_path / "paper.toml")).design.components == 6
+
+
+#: RMS position contour error per execution of the RA610 circle before held joints, locked and
+#: continuous joints and paths of segments existed (main at 0debc46): the generalisation kept every
+#: dataset of the eight RA610 runs bit-identical; these two pin it (to 1e-12, for other BLAS).
+RA610_BEFORE = {
+    "case1_fixed_rho025": [
+        5.017014440710252,
+        1.6313491266115243,
+        0.4769413786011019,
+        0.12796029441746778,
+        0.03621256660772296,
+        0.018026071025656,
+        0.015032688288468588,
+    ],
+    "case4_ilccfi": [
+        5.017014440710252,
+        2.4598415253050256,
+        1.7847679652355015,
+        1.3909131370819783,
+        1.1088409831761357,
+        0.8959690618923971,
+        0.7362091912495573,
+    ],
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(RA610_BEFORE))
+def test_the_ra610_circle_gives_the_results_it_gave_before_any_arm(
+    standard_runs: dict[str, Path], name: str
+) -> None:
+    assert rms(standard_runs[name]) == pytest.approx(RA610_BEFORE[name], rel=1e-12, abs=0)
