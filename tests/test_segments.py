@@ -205,3 +205,93 @@ def test_validate_says_in_one_line_which_segment_does_not_join(tmp_path: Path) -
     text = " ".join(result.output.split())
     assert "segments[1] (line) does not join segments[0] (line)" in text and "1 mm from" in text
     assert len(lines) <= 3  # one message (wrapped by the terminal width at most)
+
+
+# --- a tool axis interpolated between keys (slerp) -------------------------------------------
+KEYS = (
+    np.array([0.0, 0.5, 1.0]),
+    np.array([[0.0, 0.0, -1.0], [np.sin(0.2), 0.0, -np.cos(0.2)], [0.0, 0.0, -1.0]]),
+)
+
+
+def test_slerp_axes_pass_through_the_keys_on_great_circles_and_stop_turning_at_them() -> None:
+    from ilccf_cli.path import check_keys, slerp_axes
+
+    at, axes = check_keys(*KEYS)
+    x = np.linspace(0.0, 1.0, 2001)
+    O = slerp_axes(x, at, axes)
+    assert np.allclose(np.linalg.norm(O, axis=1), 1.0)
+    assert np.allclose(slerp_axes(at, at, axes), axes, atol=1e-15)
+    assert np.allclose(O[:, 1], 0.0)  # on the great circle through the keys (the x-z plane)
+    angle = np.arctan2(O[:, 0], -O[:, 2])
+    assert angle[500] == pytest.approx(0.1, abs=1e-12)  # halfway: half the angle (smoothstep 1/2)
+    rate = np.diff(angle) / np.diff(x)
+    assert abs(rate[0]) < 1e-2 and abs(rate[999]) < 1e-2 and abs(rate[-1]) < 1e-2  # at the keys
+    assert np.all(np.diff(angle[:1001]) >= -1e-15)  # monotone between two keys
+
+
+def test_orientation_keys_that_do_not_run_from_0_to_1_or_turn_back_are_refused() -> None:
+    from ilccf_cli.path import check_keys
+
+    with pytest.raises(InputError, match="'at' to run from 0 to 1, strictly increasing"):
+        check_keys(np.array([0.0, 0.7, 0.6, 1.0]), np.ones((4, 3)))
+    with pytest.raises(InputError, match=r"keys\[0\] and keys\[1\]: opposite tool axes"):
+        check_keys(np.array([0.0, 1.0]), np.array([[0, 0, 1.0], [0, 0, -1.0]]))
+
+
+TILT = """[orientation]
+q6_rad = 0.0
+keys = [
+    { at = 0.0, tool_axis = [0.0, 0.0, -1.0] },
+    { at = 0.5, tool_axis = [0.19867, 0.0, -0.98007] },
+    { at = 1.0, tool_axis = [0.0, 0.0, -1.0] },
+]"""
+
+
+@pytest.fixture(scope="module")
+def tilted(tmp_path_factory: pytest.TempPathFactory):
+    configs = tmp_path_factory.mktemp("t") / "configs"
+    shutil.copytree(CONFIGS, configs)
+    file = configs / "paths/square_r5.toml"
+    text = file.read_text()
+    file.write_text(text.replace("[orientation]\ntool_axis = [0.0, 0.0, -1.0]\nq6_rad = 0.0", TILT))
+    return build_scenario(
+        load_experiment(configs / "experiments/square_r5_case1_fixed_rho025.toml")
+    )
+
+
+def test_path_with_key_axes_is_solved_with_the_interpolated_axis_at_every_sample(tilted) -> None:
+    path, robot = tilted.path, tilted.true_robot
+    assert path.axis is not None and path.axis.shape == path.P.shape
+    for k in range(0, len(path.q), 300):
+        P, R = robot.tool_pose(path.q[k])
+        assert np.allclose(R[:, 2], path.axis[k], atol=1e-10) and np.allclose(P, path.P[k])
+    k_mid = int(np.argmin(np.abs(path.theta - 0.5 * path.theta[-1])))
+    assert np.degrees(np.arccos(-path.axis[k_mid, 2])) == pytest.approx(11.46, abs=0.01)
+
+
+def test_orientation_rows_against_key_axes_match_finite_differences(tilted) -> None:
+    path, robot, task = tilted.path, tilted.true_robot, tilted.path.task
+    k = 2100
+    q = path.q[k] + np.random.default_rng(2).standard_normal(6) * 1e-5
+    args = dict(s_desired=path.theta[k : k + 1], axes=path.axis[k : k + 1])
+    eps, J = contour_errors(robot, task, q[None], path.P[k : k + 1], None, **args)
+    h = 1e-7
+    fd = np.empty_like(J[0])
+    for j in range(6):
+        dq = np.zeros(6)
+        dq[j] = h
+        up, _ = contour_errors(robot, task, (q + dq)[None], path.P[k : k + 1], None, **args)
+        down, _ = contour_errors(robot, task, (q - dq)[None], path.P[k : k + 1], None, **args)
+        fd[:, j] = (up[0] - down[0]) / (2 * h)
+    assert np.allclose(fd, J[0], atol=1e-6, rtol=1e-4)
+    assert abs(eps[0, 2]) < 1e-3 and abs(eps[0, 3]) < 1e-3  # small: q is near the path
+
+
+def test_tool_axis_and_keys_together_are_refused(tmp_path: Path) -> None:
+    configs = tmp_path / "configs"
+    shutil.copytree(CONFIGS, configs)
+    file = configs / "paths/square_r5.toml"
+    file.write_text(file.read_text().replace("q6_rad = 0.0", TILT.split("\n", 1)[1], 1))
+    with pytest.raises(InputError, match="expected either tool_axis or keys, found both"):
+        load_experiment(configs / "experiments/square_r5_case1_fixed_rho025.toml")

@@ -220,6 +220,8 @@ def _run_one(prepared: Prepared, output: Path, learn: bool, executions: int) -> 
         "q6_rad": task.q6,
         "joint_names": json.dumps(list(scenario.true_robot.joint_names)),
     }
+    if path.axis is not None:  # a tool axis interpolated between keys
+        path_group["axis"] = path.axis
     if len(task.held) > 1 or scenario.locked:
         path_group["held_joints"] = json.dumps(list(scenario.held_names))
         path_group["held_rad"] = task.held_values

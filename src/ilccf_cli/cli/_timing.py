@@ -122,6 +122,7 @@ def check_timing(
         tangent=path.tangent if design.tangential else None,
         servo_ticks=scenario.servo_ticks,
         s_desired=path.theta if path.task.local else None,
+        axes=path.axis,
     )
     say.print(f"timing {repeats} pass(es) of each kind over the {T} samples…")
     result = time_online_work(inputs, passes=repeats)

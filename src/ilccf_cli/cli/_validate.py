@@ -133,7 +133,7 @@ def _print_task(prepared: Any) -> None:
     s_d = path.theta if task.local else None
     Pd = path.P if tangential or task.local else None
     _, J = contour_errors(
-        robot, task, path.q, Pd, path.tangent if tangential else None, s_desired=s_d
+        robot, task, path.q, Pd, path.tangent if tangential else None, s_desired=s_d, axes=path.axis
     )
     H = J @ (design.loop.C @ design.loop.B)
     H = H / np.linalg.norm(H, axis=2, keepdims=True)

@@ -157,8 +157,15 @@ class CircleConfig(Strict):
         return v
 
 
+class OrientationKey(Strict):
+    """A key tool axis at a fraction of the path's arc length."""
+
+    at: float = Field(ge=0.0, le=1.0, description="Fraction of the arc length, 0 to 1.")
+    tool_axis: tuple[float, float, float] = Field(description="Tool axis there (normalised).")
+
+
 class OrientationConfig(Strict):
-    """Fixed tool orientation along the path."""
+    """Tool orientation along the path: a fixed tool axis, or key axes interpolated (slerp)."""
 
     tool_axis: tuple[float, float, float] = Field(
         default=(0.0, 0.0, -1.0), description="Desired tool axis O_d (normalised on load)."
@@ -173,6 +180,18 @@ class OrientationConfig(Strict):
         description="Desired angle of each held joint, in the robot's held_joints order, rad; "
         "needed when more than one joint is held (replaces q6_rad).",
     )
+    keys: list[OrientationKey] | None = Field(
+        default=None,
+        description="Key tool axes along the path, 'at' from 0 to 1 strictly increasing; the "
+        "axis turns between them on a great circle (slerp with a smoothstep). Replaces "
+        "tool_axis.",
+    )
+
+    @model_validator(mode="after")
+    def _axis_or_keys(self) -> OrientationConfig:
+        if self.keys is not None and "tool_axis" in self.model_fields_set:
+            raise ValueError("expected either tool_axis or keys, found both")
+        return self
 
     @field_validator("tool_axis")
     @classmethod

@@ -17,6 +17,7 @@ from ilccf_cli.path._contour import (
 from ilccf_cli.path._desired import DesiredPath, build_path
 from ilccf_cli.path._feedrate import Feedrate, scurve
 from ilccf_cli.path._ik import path_ik, solve_pose
+from ilccf_cli.path._orientation import check_keys, slerp_axes
 from ilccf_cli.path._segments import (
     Arc,
     Curve,
@@ -49,6 +50,7 @@ __all__ = [
     "blended_polyline",
     "build_path",
     "chain",
+    "check_keys",
     "circle_from",
     "component_unit",
     "contour_errors",
@@ -62,6 +64,7 @@ __all__ = [
     "position_contour_error",
     "reported_errors",
     "scurve",
+    "slerp_axes",
     "solve_pose",
     "spline_through",
 ]

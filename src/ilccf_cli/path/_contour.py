@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 
 from ilccf_cli.errors import InputError
 from ilccf_cli.path._circle import Circle
+from ilccf_cli.path._orientation import check_keys
 from ilccf_cli.path._segments import Curve, FrameTable, frame_table
 from ilccf_cli.robot import Kinematics, Robot
 
@@ -89,6 +90,18 @@ def orthogonal_axes(axis: FloatArray) -> tuple[FloatArray, FloatArray]:
     raise InputError(f"tool axis must be a non-zero vector, found {list(axis)}")  # unreachable
 
 
+def orthogonal_axes_batch(axes: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """:func:`orthogonal_axes` of every row of the unit ``axes`` (N, 3): u1, u2 (N, 3)."""
+    x = np.array([1.0, 0.0, 0.0])
+    u1 = x - (axes @ x)[:, None] * axes
+    y_rows = np.linalg.norm(u1, axis=1) <= 1e-6  # an axis along x: project y instead
+    if np.any(y_rows):
+        y = np.array([0.0, 1.0, 0.0])
+        u1[y_rows] = y - (axes[y_rows] @ y)[:, None] * axes[y_rows]
+    u1 /= np.linalg.norm(u1, axis=1, keepdims=True)
+    return u1, np.cross(u1, axes)
+
+
 @dataclass(frozen=True)
 class ContourTask:
     """The constraints that define the desired contour: path, tool axis and held joints.
@@ -102,6 +115,8 @@ class ContourTask:
     held_values : (len(held),) their desired angles, rad.
     curve : the path when it is not the paper's circle (local eps_n, eps_b components).
     table : the curve's points and frames every 10 um (foot points).
+    axis_keys : (fractions (n,), unit axes (n, 3)) of a tool axis interpolated along the path
+        (``_orientation.py``), or None for the fixed ``tool_axis`` (then the first key's axis).
     """
 
     circle: Circle | None
@@ -112,6 +127,7 @@ class ContourTask:
     held_values: FloatArray
     curve: Curve | None = None
     table: FrameTable | None = None
+    axis_keys: tuple[FloatArray, FloatArray] | None = None
 
     @property
     def q6(self) -> float:
@@ -149,6 +165,7 @@ class ContourTask:
         tangent: FloatArray | None = None,
         s_desired: float | None = None,
         at_desired: bool = False,
+        axis: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """Contour error eps (p,) and its Jacobian J (p, m) at one configuration.
 
@@ -168,8 +185,10 @@ class ContourTask:
             for a curve).
         at_desired : bool
             See :func:`contour_errors_from_poses`.
+        axis : ndarray, shape (3,), optional
+            The desired tool axis at this sample when it varies along the path (axis_keys).
         """
-        if self.circle is not None and len(self.held) == 1:
+        if self.circle is not None and len(self.held) == 1 and axis is None:
             return self.error_circle(kin, q, Pd, tangent)  # the paper's case, as it always was
         eps, J = contour_errors_from_poses(
             self,
@@ -181,6 +200,7 @@ class ContourTask:
             None if tangent is None else tangent[None],
             None if s_desired is None else np.array([s_desired]),
             at_desired,
+            None if axis is None else axis[None],
         )
         return eps[0], J[0]
 
@@ -233,6 +253,7 @@ def contour_task(
     q6: float | FloatArray,
     m: int,
     held: tuple[int, ...] | None = None,
+    axis_keys: tuple[FloatArray, FloatArray] | None = None,
 ) -> ContourTask:
     """Build the task for a circle or a curve, a desired tool axis and the held joints.
 
@@ -251,9 +272,13 @@ def contour_task(
         raise InputError(
             f"expected one desired angle per held joint ({len(held)}), found {values.size}"
         )
+    if axis_keys is not None:
+        axis_keys = check_keys(*axis_keys)
+        axis = axis_keys[1][0]
+        u1, u2 = orthogonal_axes(axis)
     if isinstance(path, Circle):
-        return ContourTask(path, axis, u1, u2, held, values)
-    return ContourTask(None, axis, u1, u2, held, values, path, frame_table(path))
+        return ContourTask(path, axis, u1, u2, held, values, None, None, axis_keys)
+    return ContourTask(None, axis, u1, u2, held, values, path, frame_table(path), axis_keys)
 
 
 def contour_errors(
@@ -263,10 +288,11 @@ def contour_errors(
     Pd: FloatArray | None = None,
     tangent: FloatArray | None = None,
     s_desired: FloatArray | None = None,
+    axes: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Batch of :meth:`ContourTask.error`: q (N, m) -> eps (N, p), J (N, p, m)."""
     P, R, J6 = robot.kinematics_batch(q)
-    return contour_errors_from_poses(task, q, P, R, J6, Pd, tangent, s_desired)
+    return contour_errors_from_poses(task, q, P, R, J6, Pd, tangent, s_desired, axes=axes)
 
 
 def contour_errors_from_poses(
@@ -279,6 +305,7 @@ def contour_errors_from_poses(
     tangent: FloatArray | None = None,
     s_desired: FloatArray | None = None,
     at_desired: bool = False,
+    axes: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Vectorised :meth:`ContourTask.error` over N samples whose kinematics are known.
 
@@ -298,6 +325,9 @@ def contour_errors_from_poses(
     at_desired : bool
         For a curve: take the frame at s_desired itself instead of at the foot point of P (the
         same when P is the desired point, as in the inverse kinematics; no search).
+    axes : ndarray, shape (N, 3), optional
+        Desired tool axis of each sample when it varies along the path (``axis_keys``);
+        eps_o1, eps_o2 are then taken against the axes orthogonal to each.
 
     Returns
     -------
@@ -331,9 +361,14 @@ def contour_errors_from_poses(
         for row, axis in ((0, n), (1, b)):
             eps[:, row] = np.einsum("ti,ti->t", axis, offset)
             J[:, row] = np.einsum("ti,tij->tj", axis, Jv)
-    for row, u in ((2, task.u1), (3, task.u2)):
-        eps[:, row] = O @ u
-        J[:, row] = np.einsum("ti,tij->tj", np.cross(O, u), Jw)  # d(u.O) = (O x u).omega
+    if axes is None:
+        for row, u in ((2, task.u1), (3, task.u2)):
+            eps[:, row] = O @ u
+            J[:, row] = np.einsum("ti,tij->tj", np.cross(O, u), Jw)  # d(u.O) = (O x u).omega
+    else:
+        for row, us in zip((2, 3), orthogonal_axes_batch(np.asarray(axes)), strict=True):
+            eps[:, row] = np.einsum("ti,ti->t", O, us)
+            J[:, row] = np.einsum("ti,tij->tj", np.cross(O, us), Jw)
     for h, (index, value) in enumerate(zip(task.held, task.held_values, strict=True)):
         eps[:, 4 + h] = q[:, index] - value
         J[:, 4 + h, index] = 1.0
@@ -352,9 +387,11 @@ def position_contour_error(path: Circle | ContourTask, P: FloatArray) -> FloatAr
 
 
 def orientation_contour_error(tool_axis: FloatArray, O: FloatArray) -> FloatArray:
-    """Angle (N,) between tool axes O (N, 3) and the desired axis O_d (3,), rad."""
+    """Angle (N,) between tool axes O (N, 3) and the desired axis O_d (3,) or (N, 3), rad."""
     O = np.asarray(O, dtype=float)
     cross = np.linalg.norm(np.cross(O, tool_axis), axis=-1)
+    if np.ndim(tool_axis) == 2:  # one desired axis per sample (axis_keys)
+        return np.arctan2(cross, np.einsum("ti,ti->t", O, tool_axis))
     return np.arctan2(cross, O @ tool_axis)
 
 

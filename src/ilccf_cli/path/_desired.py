@@ -11,6 +11,7 @@ from ilccf_cli.path._circle import Circle
 from ilccf_cli.path._contour import ContourTask
 from ilccf_cli.path._feedrate import Feedrate
 from ilccf_cli.path._ik import path_ik
+from ilccf_cli.path._orientation import slerp_axes
 from ilccf_cli.path._segments import local_frames
 from ilccf_cli.robot import Robot
 
@@ -35,6 +36,8 @@ class DesiredPath:
         (the components without eps_t).
     normal, binormal : (T + 1, 3) local frame (n, b) for a curve's eps_n, eps_b; None for the
         circle.
+    axis : (T + 1, 3) desired tool axis per sample when it is interpolated between keys; None
+        when it is fixed (``task.tool_axis``).
     """
 
     task: ContourTask
@@ -47,6 +50,14 @@ class DesiredPath:
     sigma_min: FloatArray
     normal: FloatArray | None = None
     binormal: FloatArray | None = None
+    axis: FloatArray | None = None
+
+    @property
+    def axes(self) -> FloatArray:
+        """(T + 1, 3) desired tool axis of every sample (the fixed one repeated, or ``axis``)."""
+        if self.axis is not None:
+            return self.axis
+        return np.broadcast_to(self.task.tool_axis, (len(self.P), 3))
 
     @property
     def frame(self) -> tuple[FloatArray, FloatArray] | None:
@@ -74,18 +85,21 @@ def build_path(
     Raises InputError for a sample out of reach, outside the limits, or where the constraint
     Jacobian loses rank.
     """
+    axis = None
+    if task.axis_keys is not None:
+        axis = slerp_axes(feedrate.s / feedrate.s[-1], *task.axis_keys)
     if task.circle is not None:
         circle: Circle = task.circle
         theta = feedrate.s / circle.radius
         P = circle.point(theta)
         tangent = circle.tangent(theta)
-        q, residual, sigma = path_ik(robot, task, P, seed)
-        return DesiredPath(task, feedrate, theta, P, tangent, q, residual, sigma)
+        q, residual, sigma = path_ik(robot, task, P, seed, axes=axis)
+        return DesiredPath(task, feedrate, theta, P, tangent, q, residual, sigma, None, None, axis)
     curve = task.curve
     assert curve is not None  # a task has a circle or a curve
     s = feedrate.s
     P = curve.point(s)
     tangent = curve.tangent(s)
     normal, binormal = local_frames(tangent, P, curve.plane_normal())
-    q, residual, sigma = path_ik(robot, task, P, seed, s_desired=s)
-    return DesiredPath(task, feedrate, s, P, tangent, q, residual, sigma, normal, binormal)
+    q, residual, sigma = path_ik(robot, task, P, seed, s_desired=s, axes=axis)
+    return DesiredPath(task, feedrate, s, P, tangent, q, residual, sigma, normal, binormal, axis)

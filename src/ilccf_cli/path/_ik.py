@@ -25,7 +25,12 @@ class IKFailure(ValueError):
 
 
 def _residual_and_jacobian(
-    robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray, s_desired: float | None = None
+    robot: Robot,
+    task: ContourTask,
+    q: FloatArray,
+    P: FloatArray,
+    s_desired: float | None = None,
+    axis: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """IK residual, its Jacobian, the tool axis and the constraint Jacobian at q.
 
@@ -34,9 +39,9 @@ def _residual_and_jacobian(
     """
     kin = robot.kinematics(q)
     if task.local:
-        eps, J = task.error(kin, q, Pd=P, s_desired=s_desired, at_desired=True)
+        eps, J = task.error(kin, q, Pd=P, s_desired=s_desired, at_desired=True, axis=axis)
     else:
-        eps, J = task.error(kin, q)
+        eps, J = task.error(kin, q, axis=axis)
     F = np.concatenate([kin.P - P, eps[2:]])
     G = np.vstack([kin.Jv, J[2:]])
     return F, G, kin.R[:, 2], J
@@ -50,6 +55,7 @@ def solve_pose(
     tol: float = 1e-12,
     max_iter: int = 50,
     s_desired: float | None = None,
+    axis: FloatArray | None = None,
 ) -> tuple[FloatArray, float, FloatArray]:
     """Newton's method for q with tool position P (m), tool axis O_d and the held joints.
 
@@ -58,10 +64,11 @@ def solve_pose(
     Raises IKFailure if Newton does not converge or lands on the opposite tool axis.
     """
     q = np.array(seed, dtype=float)
+    target = task.tool_axis if axis is None else axis
     for _ in range(max_iter):
-        F, G, O, J = _residual_and_jacobian(robot, task, q, P, s_desired)
+        F, G, O, J = _residual_and_jacobian(robot, task, q, P, s_desired, axis)
         residual = float(np.linalg.norm(F))
-        if residual < tol and O @ task.tool_axis > 0.0:
+        if residual < tol and O @ target > 0.0:
             return q, residual, J
         try:
             step = np.linalg.solve(G, -F)
@@ -71,9 +78,9 @@ def solve_pose(
         if largest > 0.2:  # keep Newton inside the region where the linearisation holds
             step *= 0.2 / largest
         q = q + step
-    F, _, O, J = _residual_and_jacobian(robot, task, q, P, s_desired)
+    F, _, O, J = _residual_and_jacobian(robot, task, q, P, s_desired, axis)
     residual = float(np.linalg.norm(F))
-    if residual < 1e-10 and O @ task.tool_axis > 0.0:
+    if residual < 1e-10 and O @ target > 0.0:
         return q, residual, J
     if residual < 1e-10:
         raise IKFailure(
@@ -98,6 +105,7 @@ def path_ik(
     seed: FloatArray,
     max_step: float = 0.05,
     s_desired: FloatArray | None = None,
+    axes: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Joint path q (N, m) through the points P (N, 3), each sample seeded by the previous one.
 
@@ -116,6 +124,8 @@ def path_ik(
         solver jumped to another branch).
     s_desired : ndarray, shape (N,), optional
         Arc lengths of the points, m (a curve's eps_n, eps_b are taken at foot points near them).
+    axes : ndarray, shape (N, 3), optional
+        Desired tool axis at each point, when it varies along the path.
 
     Returns
     -------
@@ -138,12 +148,13 @@ def path_ik(
     guess = np.asarray(seed, dtype=float)
     for k in range(N):
         s_k = None if s_desired is None else float(s_desired[k])
+        a_k = None if axes is None else axes[k]
         try:
-            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess, s_desired=s_k)
+            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess, s_desired=s_k, axis=a_k)
         except IKFailure as exc:
             # Say why when the constraints themselves are dependent where Newton got stuck.
             where = f"path sample {k} ({_pose(task, P[k])})"
-            J_stuck = _residual_and_jacobian(robot, task, exc.q, P[k], s_k)[3]
+            J_stuck = _residual_and_jacobian(robot, task, exc.q, P[k], s_k, a_k)[3]
 
             def label(_: int, where: str = where) -> str:
                 return where

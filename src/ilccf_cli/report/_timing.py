@@ -75,6 +75,7 @@ class TimingInputs:
         no tangential component (Pd is also needed by a curve's local components).
     servo_ticks : servo evaluations per learning sample.
     s_desired : (T + 1,) desired arc length of a curve's samples, m (foot points), or None.
+    axes : (T + 1, 3) desired tool axis per sample when it varies along the path, or None.
     """
 
     robot: Robot
@@ -91,6 +92,7 @@ class TimingInputs:
     tangent: FloatArray | None = None
     servo_ticks: int = 1
     s_desired: FloatArray | None = None
+    axes: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -144,11 +146,12 @@ def _sample_work(
         q = y[k + 1]
         kin = robot.kinematics(q)
         s_k = None if s_desired is None else float(s_desired[k + 1])
+        a_k = None if inp.axes is None else inp.axes[k + 1]
         if tangential:
-            return task.error(kin, q, Pd[k + 1], tangent[k + 1], s_k)  # type: ignore[index]
+            return task.error(kin, q, Pd[k + 1], tangent[k + 1], s_k, axis=a_k)  # type: ignore[index]
         if task.local:
-            return task.error(kin, q, Pd[k + 1], None, s_k)  # type: ignore[index]
-        return task.error(kin, q)
+            return task.error(kin, q, Pd[k + 1], None, s_k, axis=a_k)  # type: ignore[index]
+        return task.error(kin, q, axis=a_k)
 
     def theta_of(eps: FloatArray) -> FloatArray:
         theta5, _ = regulator.evaluate_one(eps[:5].tolist())

@@ -78,9 +78,11 @@ def universe_floor(config: MeasurementConfig, scenario: Scenario) -> FloatArray:
     path, robot = scenario.path, scenario.true_robot
     P, R, J6 = robot.kinematics_batch(path.q)
     if path.task.local:
-        _, J = contour_errors_from_poses(path.task, path.q, P, R, J6, path.P, None, path.theta)
+        _, J = contour_errors_from_poses(
+            path.task, path.q, P, R, J6, path.P, None, path.theta, axes=path.axis
+        )
     else:
-        _, J = contour_errors_from_poses(path.task, path.q, P, R, J6)
+        _, J = contour_errors_from_poses(path.task, path.q, P, R, J6, axes=path.axis)
     floor = 4.0 * delta * np.max(np.abs(J), axis=(0, 2))
     # Every held joint shares the q6 universe (simulation.held_theta): the largest of their floors.
     return np.append(floor[:4], np.max(floor[4:]))

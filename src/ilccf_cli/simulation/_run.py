@@ -135,7 +135,8 @@ def reported(scenario: Scenario, q: FloatArray) -> tuple[FloatArray, FloatArray]
         P[k], R = robot.tool_pose(qk)
         O[k] = R[:, 2]
     e_position = 1e3 * position_contour_error(task, P)
-    return e_position, orientation_contour_error(task.tool_axis, O)
+    axis = task.tool_axis if scenario.path.axis is None else scenario.path.axis[1:]
+    return e_position, orientation_contour_error(axis, O)
 
 
 def _measured_errors(
@@ -150,15 +151,23 @@ def _measured_errors(
     yk = y[1:]
     P, R, J6 = robot.kinematics_batch(yk)
     s_d = path.theta[1:] if task.local else None  # a curve: foot points near s(k)
+    axes = None if path.axis is None else path.axis[1:]  # a tool axis that varies along the path
     if tangential:
-        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], path.tangent[1:], s_d)
+        eps, J = contour_errors_from_poses(
+            task, yk, P, R, J6, path.P[1:], path.tangent[1:], s_d, axes=axes
+        )
     elif task.local:
-        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], None, s_d)
+        eps, J = contour_errors_from_poses(task, yk, P, R, J6, path.P[1:], None, s_d, axes=axes)
     else:
-        eps, J = contour_errors_from_poses(task, yk, P, R, J6)
+        eps, J = contour_errors_from_poses(task, yk, P, R, J6, axes=axes)
     O = R[:, :, 2]
     e_position = 1e3 * position_contour_error(task, P)
-    return eps, J, e_position, orientation_contour_error(task.tool_axis, O)
+    return (
+        eps,
+        J,
+        e_position,
+        orientation_contour_error(task.tool_axis if axes is None else axes, O),
+    )
 
 
 @dataclass(frozen=True)

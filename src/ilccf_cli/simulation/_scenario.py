@@ -25,6 +25,7 @@ from ilccf_cli.path import (
     blended_polyline,
     build_path,
     chain,
+    check_keys,
     circle_from,
     contour_task,
     line,
@@ -261,14 +262,21 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
 
     held, held_values = held_joints(loaded, true_robot)
     o = path_cfg.orientation
+    keys = None
+    if o.keys is not None:
+        keys = (np.array([k.at for k in o.keys]), np.array([k.tool_axis for k in o.keys]))
+        try:
+            keys = check_keys(*keys)
+        except InputError as exc:
+            raise InputError(f"{loaded.path_file}: {exc}") from None
     c = path_cfg.circle
     if c is not None:
         circle = circle_from(np.array(c.center_mm) * 1e-3, c.radius_mm * 1e-3, np.array(c.normal))
-        task = contour_task(circle, np.array(o.tool_axis), held_values, true_robot.m, held)
+        task = contour_task(circle, np.array(o.tool_axis), held_values, true_robot.m, held, keys)
         length = circle.circumference
     else:
         curve = curve_from(path_cfg, str(loaded.path_file))
-        task = contour_task(curve, np.array(o.tool_axis), held_values, true_robot.m, held)
+        task = contour_task(curve, np.array(o.tool_axis), held_values, true_robot.m, held, keys)
         length = curve.length
     f = path_cfg.feedrate
     feedrate = scurve(length, f.v_max_mm_s * 1e-3, f.a_max_mm_s2 * 1e-3, f.j_max_mm_s3 * 1e-3, ts)

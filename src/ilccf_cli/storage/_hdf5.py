@@ -11,7 +11,8 @@ Layout (also in the README)::
                             attrs: radius_m, q6_rad, joint_names; a path of segments adds
                             kind = "segments", frame_normal and frame_binormal (T+1, 3) and has
                             radius_m = 0; an arm with locked or several held joints adds
-                            held_joints, locked_joints (JSON) and held_rad (h,) rad
+                            held_joints, locked_joints (JSON) and held_rad (h,) rad; a tool
+                            axis interpolated between keys adds axis (T+1, 3)
     /limits                 datasets lower, upper (m,) rad, velocity (m,) rad/s, effort (m,) N m
     /executions/<j>         j = 0 is the baseline; datasets below; attrs: index, kind, metrics,
                             diverged, fallback_count
@@ -67,6 +68,7 @@ PATH_UNITS: dict[str, str] = {
     "frame_normal": "1",
     "frame_binormal": "1",
     "held_rad": "rad",
+    "axis": "1",
 }
 LIMIT_UNITS: dict[str, str] = {"lower": "rad", "upper": "rad", "velocity": "rad/s", "effort": "N m"}
 #: Second axis of the (samples, columns) datasets: the name of its dimension scale.
