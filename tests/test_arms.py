@@ -319,3 +319,9 @@ def test_the_ra610_circle_gives_the_results_it_gave_before_any_arm(
     standard_runs: dict[str, Path], name: str
 ) -> None:
     assert rms(standard_runs[name]) == pytest.approx(RA610_BEFORE[name], rel=1e-12, abs=0)
+
+
+@pytest.mark.slow
+def test_rounded_square_with_a_tilting_tool_axis_converges(standard_runs) -> None:
+    values = rms(standard_runs["square_r5_tilted_case1_fixed_rho025"])
+    assert min(values) < values[0] / 100.0 and min(values) < 0.03, values
