@@ -120,9 +120,11 @@ def check_timing(
         r=baseline.r,
         kp=scenario.kp,
         kd=scenario.kd,
-        Pd=path.P if design.tangential else None,
+        Pd=path.P if design.tangential or path.task.local else None,
         tangent=path.tangent if design.tangential else None,
         servo_ticks=scenario.servo_ticks,
+        s_desired=path.theta if path.task.local else None,
+        axes=path.axis,
     )
     say.print(f"timing {repeats} pass(es) of each kind over the {T} samples…")
     result = time_online_work(inputs, passes=repeats)

@@ -1,4 +1,8 @@
-"""Inverse kinematics of the desired path: position, tool axis and q6 (six equations)."""
+"""Inverse kinematics of the desired path: position, tool axis and the held joints.
+
+3 position + 2 tool-axis equations + one per held joint: m equations for m joints when m - 5
+joints are held (the paper: q6 on six joints), so Newton's system is square on every arm.
+"""
 
 from __future__ import annotations
 
@@ -21,14 +25,23 @@ class IKFailure(ValueError):
 
 
 def _residual_and_jacobian(
-    robot: Robot, task: ContourTask, q: FloatArray, P: FloatArray
+    robot: Robot,
+    task: ContourTask,
+    q: FloatArray,
+    P: FloatArray,
+    s_desired: float | None = None,
+    axis: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """IK residual, its Jacobian, the tool axis and the constraint Jacobian at q.
 
-    F (6,) = [P(q) - P; eps_o1; eps_o2; eps_q6], G (6, m) = dF/dq, O (3,), J (5, m) = d eps / dq.
+    F (m,) = [P(q) - P; eps_o1; eps_o2; held], G (m, m) = dF/dq, O (3,), J (p, m) = d eps / dq
+    (p = m - 1 components without eps_t; ``s_desired``: the arc length of P, for a curve).
     """
     kin = robot.kinematics(q)
-    eps, J = task.error(kin, q)
+    if task.local:
+        eps, J = task.error(kin, q, Pd=P, s_desired=s_desired, at_desired=True, axis=axis)
+    else:
+        eps, J = task.error(kin, q, axis=axis)
     F = np.concatenate([kin.P - P, eps[2:]])
     G = np.vstack([kin.Jv, J[2:]])
     return F, G, kin.R[:, 2], J
@@ -41,18 +54,21 @@ def solve_pose(
     seed: FloatArray,
     tol: float = 1e-12,
     max_iter: int = 50,
+    s_desired: float | None = None,
+    axis: FloatArray | None = None,
 ) -> tuple[FloatArray, float, FloatArray]:
-    """Newton's method for q with tool position P (m), tool axis O_d and q6 = q6_d.
+    """Newton's method for q with tool position P (m), tool axis O_d and the held joints.
 
     Returns the solution (m,), its residual norm (m and rad mixed, as the equations are) and the
-    5-component constraint Jacobian (5, m) there.
+    constraint Jacobian (m - 1, m) there (``s_desired``: the arc length of P, for a curve).
     Raises IKFailure if Newton does not converge or lands on the opposite tool axis.
     """
     q = np.array(seed, dtype=float)
+    target = task.tool_axis if axis is None else axis
     for _ in range(max_iter):
-        F, G, O, J = _residual_and_jacobian(robot, task, q, P)
+        F, G, O, J = _residual_and_jacobian(robot, task, q, P, s_desired, axis)
         residual = float(np.linalg.norm(F))
-        if residual < tol and O @ task.tool_axis > 0.0:
+        if residual < tol and O @ target > 0.0:
             return q, residual, J
         try:
             step = np.linalg.solve(G, -F)
@@ -62,9 +78,9 @@ def solve_pose(
         if largest > 0.2:  # keep Newton inside the region where the linearisation holds
             step *= 0.2 / largest
         q = q + step
-    F, _, O, J = _residual_and_jacobian(robot, task, q, P)
+    F, _, O, J = _residual_and_jacobian(robot, task, q, P, s_desired, axis)
     residual = float(np.linalg.norm(F))
-    if residual < 1e-10 and O @ task.tool_axis > 0.0:
+    if residual < 1e-10 and O @ target > 0.0:
         return q, residual, J
     if residual < 1e-10:
         raise IKFailure(
@@ -83,7 +99,13 @@ def _pose(task: ContourTask, P: FloatArray) -> str:
 
 
 def path_ik(
-    robot: Robot, task: ContourTask, P: FloatArray, seed: FloatArray, max_step: float = 0.05
+    robot: Robot,
+    task: ContourTask,
+    P: FloatArray,
+    seed: FloatArray,
+    max_step: float = 0.05,
+    s_desired: FloatArray | None = None,
+    axes: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Joint path q (N, m) through the points P (N, 3), each sample seeded by the previous one.
 
@@ -100,13 +122,17 @@ def path_ik(
     max_step : float
         Largest joint change allowed between consecutive samples, rad (a larger one means the
         solver jumped to another branch).
+    s_desired : ndarray, shape (N,), optional
+        Arc lengths of the points, m (a curve's eps_n, eps_b are taken at foot points near them).
+    axes : ndarray, shape (N, 3), optional
+        Desired tool axis at each point, when it varies along the path.
 
     Returns
     -------
     q : (N, m) joint positions, rad.
     residual : (N,) residual norm of each solution.
-    sigma_min : (N,) smallest singular value of the row-normalised 5-component constraint
-        Jacobian at each solution (see :func:`jacobian_rank`).
+    sigma_min : (N,) smallest singular value of the row-normalised constraint Jacobian (the
+        m - 1 components without eps_t) at each solution (see :func:`jacobian_rank`).
 
     Raises
     ------
@@ -117,16 +143,18 @@ def path_ik(
     N = len(P)
     q = np.empty((N, robot.m))
     residual = np.empty(N)
-    J = np.empty((N, 5, robot.m))
     names = task.components(tangential=False)
+    J = np.empty((N, len(names), robot.m))
     guess = np.asarray(seed, dtype=float)
     for k in range(N):
+        s_k = None if s_desired is None else float(s_desired[k])
+        a_k = None if axes is None else axes[k]
         try:
-            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess)
+            q[k], residual[k], J[k] = solve_pose(robot, task, P[k], guess, s_desired=s_k, axis=a_k)
         except IKFailure as exc:
             # Say why when the constraints themselves are dependent where Newton got stuck.
             where = f"path sample {k} ({_pose(task, P[k])})"
-            _, J_stuck = task.error(robot.kinematics(exc.q), exc.q)
+            J_stuck = _residual_and_jacobian(robot, task, exc.q, P[k], s_k, a_k)[3]
 
             def label(_: int, where: str = where) -> str:
                 return where

@@ -246,10 +246,11 @@ def robot_from_run(run: RunData) -> Any | None:
     """
     import pinocchio as pin
 
-    from ilccf_cli.robot import Robot
+    from ilccf_cli.robot import Robot, lock_joints, mimic_joints
 
     urdf = [text for name, text in run.config_files.items() if name.endswith(".urdf")]
     frames = []
+    locked: dict[str, float] = {}
     for name, text in run.config_files.items():
         if name.endswith(".toml"):
             try:
@@ -258,6 +259,8 @@ def robot_from_run(run: RunData) -> Any | None:
                 continue
             if isinstance(data.get("tool_frame"), str) and "urdf" in data:
                 frames.append(data["tool_frame"])
+                if isinstance(data.get("locked_joints"), dict):
+                    locked = data["locked_joints"]
     if len(urdf) != 1 or len(frames) != 1:
         return None
     from ilccf_cli.robot._capture import c_stderr
@@ -265,6 +268,7 @@ def robot_from_run(run: RunData) -> Any | None:
     try:
         with c_stderr():  # urdfdom's own lines about a bad URDF stay off the terminal
             model = pin.buildModelFromXML(urdf[0])
+        model, _ = lock_joints(model, locked, mimic_joints(urdf[0]), "the run's URDF")
         return Robot(model, frames[0])
     except (RuntimeError, ValueError, InputError):
         return None

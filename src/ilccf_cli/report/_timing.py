@@ -81,8 +81,10 @@ class TimingInputs:
     r : (T, m) the execution's command, rad.
     kp, kd : (m,) PD gains.
     Pd, tangent : (T + 1, 3) desired points (m) and unit tangents, or None when the design has
-        no tangential component.
+        no tangential component (Pd is also needed by a curve's local components).
     servo_ticks : servo evaluations per learning sample.
+    s_desired : (T + 1,) desired arc length of a curve's samples, m (foot points), or None.
+    axes : (T + 1, 3) desired tool axis per sample when it varies along the path, or None.
     """
 
     robot: Robot
@@ -98,6 +100,8 @@ class TimingInputs:
     Pd: FloatArray | None = None
     tangent: FloatArray | None = None
     servo_ticks: int = 1
+    s_desired: FloatArray | None = None
+    axes: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -144,16 +148,27 @@ def _sample_work(
     ticks = inp.servo_ticks
     rnea = pin.rnea
 
+    s_desired = inp.s_desired
+    n_held = len(task.held)
+
     def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
         q = y[k + 1]
         kin = robot.kinematics(q)
+        s_k = None if s_desired is None else float(s_desired[k + 1])
+        a_k = None if inp.axes is None else inp.axes[k + 1]
         if tangential:
-            return task.error(kin, q, Pd[k + 1], tangent[k + 1])  # type: ignore[index]
-        return task.error(kin, q)
+            return task.error(kin, q, Pd[k + 1], tangent[k + 1], s_k, axis=a_k)  # type: ignore[index]
+        if task.local:
+            return task.error(kin, q, Pd[k + 1], None, s_k, axis=a_k)  # type: ignore[index]
+        return task.error(kin, q, axis=a_k)
 
     def theta_of(eps: FloatArray) -> FloatArray:
         theta5, _ = regulator.evaluate_one(eps[:5].tolist())
-        return np.array((*theta5, 1.0) if tangential else theta5)
+        extra = [  # every further held joint gets the q6 system (see simulation.held_theta)
+            regulator.evaluate_one([*eps[:4].tolist(), float(eps[4 + h])])[0][4]
+            for h in range(1, n_held)
+        ]
+        return np.array((*theta5, *extra, 1.0) if tangential else (*theta5, *extra))
 
     lag = int(getattr(learner, "lag", 0))
 

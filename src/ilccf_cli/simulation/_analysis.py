@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -29,7 +31,7 @@ def measurement_floor_mm(config: MeasurementConfig, scenario: Scenario, seed: in
     y = np.array([measurement.position(k, q) for k, q in enumerate(path.q)])
     robot, task = scenario.true_robot, path.task
     P = np.array([robot.tool_pose(q)[0] for q in y[1:]])
-    return float(1e3 * np.sqrt(np.mean(position_contour_error(task.circle, P) ** 2)))
+    return float(1e3 * np.sqrt(np.mean(position_contour_error(task, P) ** 2)))
 
 
 def quantization_floor_mm(bits_per_revolution: int, gear_ratio: float, scenario: Scenario) -> float:
@@ -77,12 +79,29 @@ def universe_floor(config: MeasurementConfig, scenario: Scenario) -> FloatArray:
     delta = encoder_step(q.bits_per_revolution, q.gear_ratio)
     path, robot = scenario.path, scenario.true_robot
     P, R, J6 = robot.kinematics_batch(path.q)
-    _, J = contour_errors_from_poses(path.task, path.q, P, R, J6)
-    return 4.0 * delta * np.max(np.abs(J), axis=(0, 2))
+    _, J = _contour_along_path(path.task, path, path.q, P, R, J6)
+    floor = 4.0 * delta * np.max(np.abs(J), axis=(0, 2))
+    # Every held joint shares the q6 universe (simulation.held_theta): the largest of their floors.
+    return np.append(floor[:4], np.max(floor[4:]))
+
+
+def _contour_along_path(task: Any, path: Any, q: FloatArray, P: Any, R: Any, J6: Any) -> Any:
+    """ε and J at joint positions q (N, m) on the last N samples of the desired path.
+
+    The four position and orientation components and the held joints; a curve's local ones at
+    the path's own points and frame.
+    """
+    n = len(q)
+    axes = None if path.axis is None else path.axis[-n:]  # None: the fixed tool axis
+    if task.local:
+        return contour_errors_from_poses(
+            task, q, P, R, J6, path.P[-n:], None, path.theta[-n:], axes=axes
+        )
+    return contour_errors_from_poses(task, q, P, R, J6, axes=axes)
 
 
 def component_floor(config: MeasurementConfig, scenario: Scenario, seed: int) -> FloatArray:
-    """Measurement floor of each contour component (5,), in its unit (m², m, 1, 1, rad).
+    """Measurement floor of each contour component (4 + held,), in its unit (m², m, 1, 1, rad).
 
     The RMS over k = 1..T of eps_i of the desired joint path passed through the learning
     measurement, as :func:`measurement_floor_mm` does for the position error. A component that
@@ -91,14 +110,14 @@ def component_floor(config: MeasurementConfig, scenario: Scenario, seed: int) ->
     Delta / sqrt(12) * RMS_k ||J_i(k)||. All zeros for an ideal measurement.
     """
     if not config.learning:
-        return np.zeros(5)
+        return np.zeros(4 + len(scenario.path.task.held))
     path = scenario.path
     robot, task = scenario.true_robot, path.task
     measurement = build_measurement(config, robot.m, scenario.ts, 1, seed)
     measurement.reset(path.q[0], np.zeros(robot.m), path.samples)
     y = np.array([measurement.position(k, q) for k, q in enumerate(path.q)])[1:]
     P, R, J6 = robot.kinematics_batch(y)
-    eps, J = contour_errors_from_poses(task, y, P, R, J6)
+    eps, J = _contour_along_path(task, path, y, P, R, J6)
     floor = np.sqrt(np.mean(eps**2, axis=0))
     if "quantization" in config.learning:
         q = config.quantization

@@ -34,10 +34,11 @@ def filtered_design(
 ) -> tuple[DiscreteLoop, FilteredLearner]:
     """The loop and the learner of the filtered design (issue 11), on the base loop ``base``.
 
-    R1 + R2 (surrogate of ``base``, six components) fed with ``F* ε``, ``F`` the low-pass of
-    the learning measurement (one tap without a filter), Θ smoothed along k, the dead zone at
-    ``learning.dead_zone`` times ``component_floor`` (5,) (none without a floor), and the start
-    dead zone of half an encoder count when the learning measurement is quantized.
+    R1 + R2 (surrogate of ``base``, 4 + held + 1 components: six on six joints) fed with
+    ``F* ε``, ``F`` the low-pass of the learning measurement (one tap without a filter), Θ
+    smoothed along k, the dead zone at ``learning.dead_zone`` times ``component_floor``
+    (4 + held,) (none without a floor), and the start dead zone of half an encoder count when the
+    learning measurement is quantized.
     """
     loop = surrogate_loop(base)
     fir = np.ones(1)
@@ -53,10 +54,11 @@ def filtered_design(
         resolution = 0.5 * step  # a joint at rest reads within half a count of its position
         given = learning.start_samples
         start = samples_within_one_count(scenario.path.q, step) if given is None else given
-    floor = np.zeros(5) if component_floor is None else np.asarray(component_floor, dtype=float)
+    p5 = 4 + len(scenario.path.task.held)  # the paper's five components on six joints
+    floor = np.zeros(p5) if component_floor is None else np.asarray(component_floor, dtype=float)
     dead_zone = np.append(learning.dead_zone * floor, 0.0)  # none on eps_t (Theta_t = 1)
     learner = FilteredLearner(
-        TruncatedLearner(loop, learning.n_e, 6),
+        TruncatedLearner(loop, learning.n_e, p5 + 1),
         fir,
         hann_window(learning.theta_half_width),
         start,

@@ -4,7 +4,10 @@ Every servo tick the servo reads the (measured) joint state, computes u = Kp (r 
 the demanded torque tau_d = RNEA(nominal, q, qdot, u) (SPEC eq. 2-3); the drive delivers tau_d
 saturated at the true robot's effort limits, tau = clip(tau_d, -effort, effort), and holds it until
 the next tick, while the true rigid-body dynamics are integrated with fixed-step RK4. With infinite
-effort limits the clip is the identity, bit for bit. The learning command r(k) is held over the
+effort limits the clip is the identity, bit for bit. RK4 steps the joint coordinates q (m,), in
+which pinocchio's ``integrate`` is q + h v for every joint kind, continuous joints included (see
+:mod:`ilccf_cli.robot._model`); pinocchio receives ``Robot.configuration(q)`` (q itself on an arm
+without continuous joints). The learning command r(k) is held over the
 learning sample, which spans ``servo_ticks`` servo ticks.
 """
 
@@ -121,6 +124,8 @@ class Plant:
         Q[0], V[0] = q, v
         Y[0] = measurement.position(0, q)
         aba, rnea, minimum, maximum = pin.aba, pin.rnea, np.minimum, np.maximum
+        conf_t = self.true_robot.configuration  # q itself unless a joint is continuous
+        conf_n = self.nominal_robot.configuration
         # One pinocchio Data per RK4 stage: aba returns a view of its Data's ddq, which then
         # stays valid without a copy until that stage's Data is used again.
         d1, d2, d3, d4 = (model_t.createData() for _ in range(4))
@@ -130,7 +135,7 @@ class Plant:
             rk = r[k]
             for n in range(ticks):
                 qm, vm = measurement.servo(k * ticks + n, q, v)
-                tau_d = rnea(model_n, data_n, qm, vm, kp * (rk - qm) - kd * vm)
+                tau_d = rnea(model_n, data_n, conf_n(qm), vm, kp * (rk - qm) - kd * vm)
                 tau = minimum(maximum(tau_d, minus_effort), effort)  # the drive saturates
                 if n == 0:
                     tau_log[k] = tau
@@ -139,13 +144,13 @@ class Plant:
                     larger = np.abs(tau_d) > np.abs(demand[k])
                     demand[k, larger] = tau_d[larger]
                 for _ in range(substeps):
-                    a1 = aba(model_t, d1, q, v, tau)
+                    a1 = aba(model_t, d1, conf_t(q), v, tau)
                     q2, v2 = q + half * v, v + half * a1
-                    a2 = aba(model_t, d2, q2, v2, tau)
+                    a2 = aba(model_t, d2, conf_t(q2), v2, tau)
                     q3, v3 = q + half * v2, v + half * a2
-                    a3 = aba(model_t, d3, q3, v3, tau)
+                    a3 = aba(model_t, d3, conf_t(q3), v3, tau)
                     q4, v4 = q + h * v3, v + h * a3
-                    a4 = aba(model_t, d4, q4, v4, tau)
+                    a4 = aba(model_t, d4, conf_t(q4), v4, tau)
                     q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
                     v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
             Q[k + 1], V[k + 1] = q, v
