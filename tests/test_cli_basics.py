@@ -43,3 +43,40 @@ def test_quiet_prints_nothing_on_standard_output_and_still_writes_the_run(tmp_pa
 def test_shell_completion_can_be_installed() -> None:
     result = runner.invoke(app, ["--help"])
     assert "--install-completion" in result.stdout and "--show-completion" in result.stdout
+
+
+def test_the_console_scripts_list_of_commands_is_the_commands_own_help() -> None:
+    # `ilccf --help` lists the commands from COMMANDS without importing them (start-up time):
+    # every registered command is there, in its module, with its own one-line help.
+    import click
+    import typer.main
+
+    from ilccf_cli.cli import COMMANDS
+
+    group = typer.main.get_command(app)
+    ctx = click.Context(group)
+    assert set(group.list_commands(ctx)) == set(COMMANDS)
+    for name in group.list_commands(ctx):
+        command = group.get_command(ctx, name)
+        module, short = COMMANDS[name]
+        assert command.get_short_help_str(limit=300) == short, name
+        callback = getattr(command, "callback", None)
+        if callback is not None:
+            assert callback.__module__ == f"ilccf_cli.cli.{module}", name
+
+
+def test_help_and_version_start_without_the_numerical_core(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; sys.argv = ['ilccf', '--version']\n"
+        "from ilccf_cli.cli import main\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\n"
+        "heavy = [m for m in ('pinocchio', 'h5py', 'scipy', 'ilccf_cli.simulation') "
+        "if m in sys.modules]\n"
+        "print('loaded:', heavy)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert f"ilccf {__version__}" in out.stdout
+    assert "loaded: []" in out.stdout, out.stdout
