@@ -94,3 +94,30 @@ def unlimited_copy(experiment: Path, robot: str, folder: Path) -> Path:
     out = folder / f"{name}.toml"
     out.write_text(text)
     return out
+
+
+def short_experiment(folder: Path, iterations: int = 2) -> Path:
+    """Case 1 at a 2 ms sample time with ``iterations`` learning iterations (a short real run).
+
+    The servo stays at 1 kHz: joint 6's digital servo is unstable at 500 Hz.
+    """
+    path = folder / "path.toml"
+    path.write_text(
+        (CONFIGS / "paths/circle_r20.toml")
+        .read_text()
+        .replace("sample_time_s = 0.001", "sample_time_s = 0.002")
+    )
+    robot = folder / "robot.toml"  # the servo stays at 1 kHz (joint 6 is unstable at 500 Hz)
+    robot.write_text(
+        (CONFIGS / "robots/ra610.toml")
+        .read_text()
+        .replace('urdf = "ra610.urdf"', f'urdf = "{CONFIGS}/robots/ra610.urdf"')
+        .replace("[servo]\n", "[servo]\nrate_hz = 1000.0\n")
+    )
+    text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
+    text = text.replace('"../robots/ra610.toml"', f'"{robot}"')
+    text = text.replace('"../paths/circle_r20.toml"', f'"{path}"')
+    text = text.replace("iterations = 6", f"iterations = {iterations}")
+    exp = folder / "short.toml"
+    exp.write_text(text)
+    return exp

@@ -29,39 +29,15 @@ import pytest
 
 from ilccf_cli.storage import read_run
 
-from .conftest import CONFIGS
+from .conftest import short_experiment
 
 TRIALS = int(os.environ.get("ILCCF_SIGNAL_TRIALS", "6"))
 ENTRY = "from ilccf_cli._entry import main; main()"
 
 
-def short_experiment(folder: Path) -> Path:
-    """Case 1 at a 2 ms sample time (servo at 1 kHz), eight iterations (about 1 s of running)."""
-    path = folder / "path.toml"
-    path.write_text(
-        (CONFIGS / "paths/circle_r20.toml")
-        .read_text()
-        .replace("sample_time_s = 0.001", "sample_time_s = 0.002")
-    )
-    robot = folder / "robot.toml"  # the servo stays at 1 kHz (joint 6 is unstable at 500 Hz)
-    robot.write_text(
-        (CONFIGS / "robots/ra610.toml")
-        .read_text()
-        .replace('urdf = "ra610.urdf"', f'urdf = "{CONFIGS}/robots/ra610.urdf"')
-        .replace("[servo]\n", "[servo]\nrate_hz = 1000.0\n")
-    )
-    text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
-    text = text.replace('"../robots/ra610.toml"', f'"{robot}"')
-    text = text.replace('"../paths/circle_r20.toml"', f'"{path}"')
-    text = text.replace("iterations = 6", "iterations = 8")
-    exp = folder / "short.toml"
-    exp.write_text(text)
-    return exp
-
-
 def trial(folder: Path, delays: list[float], signums: list[int]) -> dict[str, object]:
     """Start a run, send ``signums[i]`` after ``delays[i]`` s; return what happened."""
-    exp = short_experiment(folder)
+    exp = short_experiment(folder, iterations=8)
     out = folder / "run.h5"
     env = dict(os.environ, COLUMNS="80")
     process = subprocess.Popen(

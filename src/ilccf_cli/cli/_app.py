@@ -6,6 +6,7 @@ import functools
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Annotated, Any, ParamSpec, TypeVar
 
 import typer
@@ -121,6 +122,16 @@ def report_error(message: str, code: int) -> typer.Exit:
     """Print ``error: message`` as one line on standard error and return the Exit to raise."""
     err_console.print(Text("error: ", style="bold red") + Text(message), soft_wrap=True)
     return typer.Exit(code)
+
+
+def check_png(plot: Path) -> None:
+    """Refuse a ``--plot`` that is not a .png name or cannot be written, before any work."""
+    from ilccf_cli.errors import InputError
+    from ilccf_cli.storage import check_writable
+
+    if plot.suffix.lower() != ".png":
+        raise InputError(f"--plot {plot}: expected a .png file name")
+    check_writable(plot)
 
 
 def handle_errors(func: Callable[P, R]) -> Callable[P, R]:

@@ -9,11 +9,10 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from ilccf_cli.cli._app import app, console, err_console, handle_errors
+from ilccf_cli.cli._app import app, check_png, console, err_console, handle_errors
 from ilccf_cli.cli._prepare import prepare
 from ilccf_cli.cli._set import SetOpt
 from ilccf_cli.config import load_experiment, parse_overrides
-from ilccf_cli.errors import InputError
 from ilccf_cli.report import (
     PARTS,
     TimingInputs,
@@ -22,7 +21,6 @@ from ilccf_cli.report import (
     timing_figure,
 )
 from ilccf_cli.simulation._run import Execution, run
-from ilccf_cli.storage import check_writable
 
 ExperimentArg = Annotated[Path, typer.Argument(help="Experiment TOML file.", show_default=False)]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document.")]
@@ -91,10 +89,8 @@ def check_timing(
     set_: SetOpt = None,
 ) -> None:
     """Time the per-sample online work against the sample time (see ``_HELP``)."""
-    if plot is not None and plot.suffix.lower() != ".png":
-        raise InputError(f"--plot {plot}: expected a .png file name")
     if plot is not None:
-        check_writable(plot)
+        check_png(plot)
     prepared = prepare(load_experiment(experiment, parse_overrides(set_)))
     config, scenario = prepared.loaded.config, prepared.scenario
     design, regulator = prepared.design, prepared.regulator
