@@ -11,6 +11,7 @@ fields below and in the README's config reference.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from pydantic import (
@@ -345,8 +346,100 @@ class FilteredDesign(LearningBase):
         return self
 
 
+class JointILCDesign(LearningBase):
+    """Joint-space ILC with a zero-phase Q-filter, between executions (issue 17, README).
+
+    Per joint ``δr_{j+1} = Q (δr_j + L e_j)`` on the joint error ``e = q_d − y`` and the learnt
+    correction ``δr = r − q_d``; ``L = γ q^δ P̂⁻¹`` (R1 surrogate inverse) or ``γ q^δ``; ``Q`` a
+    forward–backward Butterworth. No contour error and no Θ: the regulator is not used.
+    """
+
+    design: Literal["joint-ilc"] = Field(description="Design name.")
+    law: Literal["inverse", "lead"] = Field(
+        default="inverse",
+        description="L = gamma q^lead P^-1 with P^ the R1 surrogate of the joint loop "
+        "('inverse'), or L = gamma q^lead ('lead', needs lead >= 1).",
+    )
+    gamma: float = Field(
+        strict=True, default=0.5, gt=0.0, le=2.0, description="Learning gain gamma."
+    )
+    lead: int = Field(
+        strict=True,
+        default=0,
+        ge=0,
+        le=100,
+        description="Phase lead delta of L, samples (e.g. the group delay of the learning "
+        "measurement's low-pass filter).",
+    )
+    q_cutoff_hz: float | None = Field(
+        default=20.0,
+        gt=0.0,
+        description="Cutoff of the forward pass of the zero-phase Q (Hz, below Nyquist); the "
+        "forward-backward filter has |Q| = 0.5 there; None: Q = 1.",
+    )
+    q_order: int = Field(
+        strict=True, default=2, ge=1, le=2, description="Order of Q's forward pass (1 or 2)."
+    )
+    model: Literal["zoh", "sampled-data"] = Field(
+        default="sampled-data", description="Loop whose R1 surrogate gives P^."
+    )
+
+    @model_validator(mode="after")
+    def _lead_for_lead_law(self) -> JointILCDesign:
+        if self.law == "lead" and self.lead < 1:
+            raise ValueError(
+                f"law = 'lead' needs lead >= 1 (relative degree one), found lead = {self.lead}"
+            )
+        return self
+
+
+class NormOptimalDesign(LearningBase):
+    """Norm-optimal ILC between executions (Amann, Owens & Rogers 1996; issue 17, README).
+
+    ``r_{j+1} = r_j + (Gᵀ W_e G + W_Δ)⁻¹ Gᵀ W_e e_j``, ``G`` the lifted design model from r to
+    the chosen error, solved by a Riccati recursion in O(T n³). No Θ: the regulator is not used.
+    """
+
+    design: Literal["norm-optimal"] = Field(description="Design name.")
+    output: Literal["contour", "joint"] = Field(
+        default="contour",
+        description="The error minimised: 'contour' (the six components eps_1..eps_5, eps_t "
+        "through J(k) at the measured path, e = -eps) or 'joint' (e = q_d - y).",
+    )
+    w_e: list[float] | None = Field(
+        default=None,
+        description="Error weight per component (6 values, all > 0); default: joint 1 per rad, "
+        "contour components scaled to rad equivalents (1/(2R)^2 on eps_1 in m^2, 1/L^2 on the "
+        "m-valued eps_2 and eps_t with L = 1 m, 1 on the rest).",
+    )
+    w_delta: float = Field(
+        strict=True,
+        default=1e-2,
+        ge=0.0,
+        description="W_delta = w_delta I, rad^-2 relative to w_e: the price of a change of command "
+        "(0: the exact inverse of the model, in one step).",
+    )
+    model: Literal["zoh", "sampled-data"] = Field(
+        default="sampled-data", description="Design model of the closed loop (no surrogate)."
+    )
+    include_filter: bool = Field(
+        default=True,
+        description="Put the learning measurement's low-pass filter in G (the model of what the "
+        "learning sees); no effect without a filter.",
+    )
+
+    @model_validator(mode="after")
+    def _weights(self) -> NormOptimalDesign:
+        if self.w_e is not None and (
+            len(self.w_e) != 6 or not all(math.isfinite(w) and w > 0 for w in self.w_e)
+        ):
+            raise ValueError(f"w_e must be 6 finite values > 0, found {self.w_e}")
+        return self
+
+
 Learning = Annotated[
-    PaperDesign | RobustDesign | UntruncatedDesign | FilteredDesign,
+    PaperDesign | RobustDesign | UntruncatedDesign | FilteredDesign | JointILCDesign
+    | NormOptimalDesign,
     Field(discriminator="design"),
 ]
 

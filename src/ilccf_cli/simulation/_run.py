@@ -11,6 +11,7 @@ per-sample work as it would run interleaved on a real controller.
 
 from __future__ import annotations
 
+import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,7 +22,9 @@ from numpy.typing import NDArray
 from ilccf_cli.config._models import (
     FilteredDesign,
     GuardConfig,
+    JointILCDesign,
     MeasurementConfig,
+    NormOptimalDesign,
     PaperDesign,
     RobustDesign,
     UntruncatedDesign,
@@ -31,6 +34,8 @@ from ilccf_cli.fuzzy import Regulator
 from ilccf_cli.learning import (
     DiscreteLoop,
     FilteredLearner,
+    JointILC,
+    NormOptimal,
     StateSpaceLearner,
     TruncatedLearner,
     sampled_data_loop,
@@ -44,13 +49,23 @@ from ilccf_cli.path import (
 )
 from ilccf_cli.robot import Admissibility, admissibility, limit_checks
 from ilccf_cli.simulation._analysis import local_divergence
+from ilccf_cli.simulation._between import joint_ilc_design, norm_optimal_design
 from ilccf_cli.simulation._filtered import filtered_design
 from ilccf_cli.simulation._measurement import IdealMeasurement, Measurement
 from ilccf_cli.simulation._plant import Plant, PlantResponse
 from ilccf_cli.simulation._scenario import Scenario
 
 FloatArray = NDArray[np.float64]
-LearningDesign = PaperDesign | RobustDesign | UntruncatedDesign | FilteredDesign
+LearningDesign = (
+    PaperDesign
+    | RobustDesign
+    | UntruncatedDesign
+    | FilteredDesign
+    | JointILCDesign
+    | NormOptimalDesign
+)
+#: Learners that need the whole execution and update between executions (issue 17).
+BetweenLearner = JointILC | NormOptimal
 
 
 @dataclass(frozen=True)
@@ -60,7 +75,12 @@ class Design:
     name: str
     loop: DiscreteLoop
     tangential: bool
-    learner: TruncatedLearner | StateSpaceLearner | FilteredLearner
+    learner: TruncatedLearner | StateSpaceLearner | FilteredLearner | JointILC | NormOptimal
+
+    @property
+    def between(self) -> bool:
+        """True for a design that updates between executions (joint-ilc, norm-optimal)."""
+        return isinstance(self.learner, JointILC | NormOptimal)
 
     @property
     def components(self) -> int:
@@ -97,6 +117,12 @@ def make_design(
             learning, scenario, measurement, component_floor, base(learning.model)
         )
         return Design("filtered", loop, True, learner)
+    if isinstance(learning, JointILCDesign):
+        loop, jl = joint_ilc_design(learning, scenario, base(learning.model))
+        return Design("joint-ilc", loop, True, jl)
+    if isinstance(learning, NormOptimalDesign):
+        loop, no = norm_optimal_design(learning, scenario, measurement, base(learning.model))
+        return Design("norm-optimal", loop, True, no)
     loop = base(learning.model)
     if learning.surrogate:
         loop = surrogate_loop(loop)
@@ -125,22 +151,47 @@ class Execution:
     diverged: str = ""
     universes: FloatArray | None = None
     metrics: dict[str, float] = field(default_factory=dict)
+    update_time_s: float | None = None
+    e_tangential_mm: FloatArray | None = None
     admissibility: Admissibility | None = None
     checks: dict[str, Any] = field(default_factory=dict)
 
 
-def metrics(e_position_mm: FloatArray, e_orientation_rad: FloatArray) -> dict[str, float]:
-    """RMS and max of the contour errors over k = 1..T."""
-    return {
+def metrics(
+    e_position_mm: FloatArray,
+    e_orientation_rad: FloatArray,
+    e_tangential_mm: FloatArray | None = None,
+) -> dict[str, float]:
+    """RMS and max of the contour errors over k = 1..T, and the RMS tangential error if given."""
+    out = {
         "rms_position_mm": float(np.sqrt(np.mean(e_position_mm**2))),
         "max_position_mm": float(np.max(e_position_mm)),
         "rms_orientation_rad": float(np.sqrt(np.mean(e_orientation_rad**2))),
         "max_orientation_rad": float(np.max(e_orientation_rad)),
     }
+    if e_tangential_mm is not None:
+        out["rms_tangential_mm"] = float(np.sqrt(np.mean(e_tangential_mm**2)))
+    return out
+
+
+def tangential_error_mm(scenario: Scenario, P: FloatArray) -> FloatArray:
+    """Tangential error t(k)·(P(y(k)) − P_d(k)) (T,) in mm at the tool positions P (T, 3), k = 1..T.
+
+    The error along the path (timing), which the contour error ignores and joint-space ILC
+    learns (issue 17).
+    """
+    path = scenario.path
+    return 1e3 * np.einsum("ij,ij->i", path.tangent[1:], P - path.P[1:])
 
 
 def reported(scenario: Scenario, q: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Position (mm) and orientation (rad) contour errors (N,) at joint positions q (N, m)."""
+    e_position, e_orientation, _ = _reported(scenario, q)
+    return e_position, e_orientation
+
+
+def _reported(scenario: Scenario, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`reported` and the tool positions P (N, 3), m."""
     task = scenario.path.task
     robot = scenario.true_robot
     P = np.empty((len(q), 3))
@@ -149,7 +200,7 @@ def reported(scenario: Scenario, q: FloatArray) -> tuple[FloatArray, FloatArray]
         P[k], R = robot.tool_pose(qk)
         O[k] = R[:, 2]
     e_position = 1e3 * position_contour_error(task.circle, P)
-    return e_position, orientation_contour_error(task.tool_axis, O)
+    return e_position, orientation_contour_error(task.tool_axis, O), P
 
 
 def _measured_errors(
@@ -159,6 +210,14 @@ def _measured_errors(
 
     One kinematics evaluation per sample serves the learning (eps, J) and the report (P, O).
     """
+    eps, J, e_position, e_orientation, _ = _measured_errors_and_poses(scenario, y, tangential)
+    return eps, J, e_position, e_orientation
+
+
+def _measured_errors_and_poses(
+    scenario: Scenario, y: FloatArray, tangential: bool
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`_measured_errors` and the tool positions P (T, 3), m."""
     path = scenario.path
     robot, task = scenario.true_robot, path.task
     yk = y[1:]
@@ -169,7 +228,7 @@ def _measured_errors(
         eps, J = contour_errors_from_poses(task, yk, P, R, J6)
     O = R[:, :, 2]
     e_position = 1e3 * position_contour_error(task.circle, P)
-    return eps, J, e_position, orientation_contour_error(task.tool_axis, O)
+    return eps, J, e_position, orientation_contour_error(task.tool_axis, O), P
 
 
 @dataclass(frozen=True)
@@ -251,11 +310,13 @@ def run(
             response = plant.run(r, q0, v0, measurement, progress)
         except DivergenceError as exc:
             raise DivergenceError(f"execution {j}: {exc}") from None
-        eps, J, e_pos, e_ori = _measured_errors(scenario, response.y, tangential)
+        eps, J, e_pos, e_ori, P = _measured_errors_and_poses(scenario, response.y, tangential)
+        e_tan = tangential_error_mm(scenario, P)
         if np.array_equal(response.y, response.q):
-            e_pos_true, e_ori_true = e_pos, e_ori
+            e_pos_true, e_ori_true, e_tan_true = e_pos, e_ori, e_tan
         else:
-            e_pos_true, e_ori_true = reported(scenario, response.q[1:])
+            e_pos_true, e_ori_true, P_true = _reported(scenario, response.q[1:])
+            e_tan_true = tangential_error_mm(scenario, P_true)
         local = local_divergence(
             e_pos, best_so_far, settings.local_divergence_factor, settings.floor_mm
         )
@@ -263,8 +324,9 @@ def run(
         execution = Execution(
             j, time, r, response, eps, e_pos, e_ori, e_pos_true, e_ori_true, local
         )
-        execution.metrics = metrics(e_pos, e_ori)
-        true_metrics = metrics(e_pos_true, e_ori_true)
+        execution.e_tangential_mm = e_tan
+        execution.metrics = metrics(e_pos, e_ori, e_tan)
+        true_metrics = metrics(e_pos_true, e_ori_true, e_tan_true)
         execution.metrics.update({f"{k}_true": v for k, v in true_metrics.items()})
         execution.metrics["local_divergence_count"] = int(local.sum())
         checked = admissibility(limits, response.tau_demand, response.qdot, r)
@@ -280,7 +342,17 @@ def run(
             on_execution(execution)
             done.append(execution)
             raise DivergenceError(f"execution {j}: {bound}")
-        if settings.learn and design is not None and regulator is not None:
+        if settings.learn and design is not None and design.between:
+            started = _time.perf_counter()
+            execution.r_next = between_update(design.learner, path.q, r, response.y, eps, J)
+            execution.update_time_s = _time.perf_counter() - started
+            execution.metrics["update_time_s"] = execution.update_time_s
+            if not np.all(np.isfinite(execution.r_next)):
+                execution.diverged = "the learnt command is not finite"
+                on_execution(execution)
+                raise DivergenceError(f"execution {j}: the learnt command is not finite")
+            execution.checks = limit_checks(limits, checked, r, execution.r_next, path.q[0])
+        elif settings.learn and design is not None and regulator is not None:
             if j == 0 and settings.universes_from_baseline:
                 observed = np.max(np.abs(eps[:, :5]), axis=0)
                 regulator = regulator.with_universes(np.maximum(observed, settings.universe_floor))
@@ -310,6 +382,32 @@ def run(
             r = execution.r_next
         q0, v0 = response.q[-1].copy(), response.qdot[-1].copy()
     return done
+
+
+def between_update(
+    learner: JointILC | NormOptimal,
+    q_desired: FloatArray,
+    r: FloatArray,
+    y: FloatArray,
+    eps: FloatArray,
+    J: FloatArray,
+) -> FloatArray:
+    """r_{j+1} (T, m) of a design that learns between executions, from execution j.
+
+    ``q_desired`` (T + 1, m) the desired joint path, ``r`` (T, m) the command, ``y`` (T + 1, m)
+    the learning measurement, ``eps`` (T, 6) and ``J`` (T, 6, m) the contour error and its
+    Jacobian at y(1..T). Joint error ``e = q_d − y`` at k = 1..T; the contour target is ``−ε`` on
+    the five contour components and 0 on ε_t (the change of ε_t is penalised, as Θ_t = 1 leaves
+    it alone in R2).
+    """
+    e_joint = q_desired[1:] - y[1:]
+    if isinstance(learner, JointILC):
+        return learner.update(r, q_desired[:-1], e_joint)
+    if learner.output == "joint":
+        return r + learner.update(e_joint)
+    target = -np.asarray(eps, dtype=float).copy()
+    target[:, 5] = 0.0
+    return r + learner.update(target, J)
 
 
 def _guard(guard: GuardConfig, e_pos: FloatArray, e_ori: FloatArray) -> str:
