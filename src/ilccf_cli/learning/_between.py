@@ -90,8 +90,10 @@ class JointILC:
     def learning_filter(self, e: FloatArray) -> FloatArray:
         """``L e`` (T, m) for the joint errors e (T, m) at k = 1..T, row k the command r(k).
 
-        Samples of e beyond k = T are taken as zero (and e(0) = 0: each execution starts at
-        rest on the path start).
+        e(0) = 0 (each execution starts at rest on the path start). The rows whose taps would
+        reach past k = T (the last δ + 1 rows for the inverse, δ for the lead) are not learnt:
+        a partial inverse there is a different operator whose lifted form grows from one
+        iteration to the next at the end of the execution.
         """
         T, m = e.shape
         d = self.lead
@@ -100,10 +102,14 @@ class JointILC:
         ahead = padded[d + 2 : d + 2 + T]  # e(k + 1 + δ)
         now = padded[d + 1 : d + 1 + T]  # e(k + δ)
         if self.law == "lead":
-            return self.gamma * now
+            out = self.gamma * now
+            out[max(T - d + 1, 0) :] = 0.0  # e(k + δ) exists for k ≤ T − δ
+            return out
         before = padded[d : d + T]  # e(k − 1 + δ)
         a1, a2, g = self.coefficients()
-        return self.gamma * (ahead + a1 * now + a2 * before) / g
+        out = self.gamma * (ahead + a1 * now + a2 * before) / g
+        out[max(T - d - 1, 0) :] = 0.0  # e(k + 1 + δ) exists for k ≤ T − 1 − δ
+        return out
 
     def coefficients(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Per joint (m,) each: a1, a2 and g of the surrogate ``g z / (z² + a1 z + a2)``."""
