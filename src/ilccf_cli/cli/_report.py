@@ -63,7 +63,14 @@ def _factor(value: float | None) -> str:
 
 
 def _value(metrics: ExecutionMetrics | None, key: str, fmt: str) -> str:
-    return _DASH if metrics is None else _num(float(getattr(metrics, key)), fmt)
+    value = None if metrics is None else getattr(metrics, key)
+    return _DASH if value is None else _num(float(value), fmt)
+
+
+def _mean_update(summary: RunSummary) -> str:
+    """Mean time of the between-execution updates (s), or a dash for an online design."""
+    times = [e.update_time_s for e in summary.executions if e.update_time_s is not None]
+    return _DASH if not times else f"{np.mean(times):.3g}"
 
 
 def _true(metrics: ExecutionMetrics | None, key: str, fmt: str) -> str:
@@ -121,6 +128,10 @@ def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> l
         "True contour errors (from the simulated q) of the same executions",
         ("run", "pos RMS base", "pos RMS best", "pos max best", "ori RMS base", "ori RMS best"),
     )
+    tangential = _new_table(
+        "Tangential error t·(P − P_d) (mm), which the contour error leaves out; time per update",
+        ("run", "RMS base", "RMS at best", "true at best", "update s"),
+    )
     runs = _new_table(
         "Runs",
         ("run", "status", "executions", "local div. Σ / best", "fallbacks", "admissible"),
@@ -153,6 +164,13 @@ def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> l
             _true(base, "rms_orientation_rad", ".4e"),
             _true(ori, "rms_orientation_rad", ".4e"),
         )
+        tangential.add_row(
+            label,
+            _value(base, "rms_tangential_mm", ".4g"),
+            _value(best, "rms_tangential_mm", ".4g"),
+            _true(best, "rms_tangential_mm", ".4g"),
+            _mean_update(s),
+        )
         local = (
             _DASH
             if s.local_divergence_total is None
@@ -167,7 +185,7 @@ def _results_tables(summaries: Sequence[RunSummary], labels: Sequence[str]) -> l
             _count(s.fallback_total),
             _admissible(s),
         )
-    return [position, orientation, truth, runs]
+    return [position, orientation, truth, tangential, runs]
 
 
 def _per_execution_tables(
@@ -184,13 +202,18 @@ def _per_execution_tables(
 def _per_execution_table(
     summaries: Sequence[RunSummary], labels: Sequence[str], quantity: str
 ) -> Table:
-    key, unit, fmt = (
-        ("rms_position_mm", "mm", ".5g")
-        if quantity == "position"
-        else ("rms_orientation_rad", "rad", ".3e")
-    )
-    figure = 9 if quantity == "position" else 10
-    title = f"RMS {quantity} contour error per execution, {unit} (paper Figure {figure}; * best)"
+    key, unit, fmt = {
+        "position": ("rms_position_mm", "mm", ".5g"),
+        "orientation": ("rms_orientation_rad", "rad", ".3e"),
+        "tangential": ("rms_tangential_mm", "mm", ".4g"),
+    }[quantity]
+    if quantity == "tangential":
+        title = "RMS tangential error per execution, mm (* best position iteration)"
+    else:
+        figure = 9 if quantity == "position" else 10
+        title = (
+            f"RMS {quantity} contour error per execution, {unit} (paper Figure {figure}; * best)"
+        )
     table = Table(title=title, title_justify="left")
     table.add_column("execution", no_wrap=True)
     for label in labels:  # names fold in the header, numbers never
@@ -200,7 +223,7 @@ def _per_execution_table(
         row = ["baseline" if j == 0 else str(j)]
         for s in summaries:
             e = next((x for x in s.executions if x.index == j), None)
-            best = s.best if quantity == "position" else s.best_orientation
+            best = s.best_orientation if quantity == "orientation" else s.best
             mark = "*" if best is not None and e is not None and best.index == j else " "
             row.append(_DASH if e is None else f"{_num(getattr(e, key), fmt)}{mark}")
         table.add_row(*row)
@@ -300,7 +323,10 @@ def report(
         for s, label in zip(summaries, labels, strict=True):
             if s.status != "complete":
                 console.print(f"[yellow]{label}[/]: {s.status}: {_message(s)}")
-        for quantity in ("position", "orientation"):
+        quantities = ["position", "orientation"]
+        if any(e.rms_tangential_mm is not None for s in summaries for e in s.executions):
+            quantities.append("tangential")
+        for quantity in quantities:
             for table in _per_execution_tables(summaries, labels, quantity, console.width):
                 console.print(table)
     if plots is not None:

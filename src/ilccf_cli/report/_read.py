@@ -48,6 +48,9 @@ class ExecutionData:
         positions q (a simulation knows them), or None when not stored.
     checks : the execution against the joint limits, recomputed from its signals (see
         :func:`execution_checks`), or None when the run stores no limits or torques.
+    metrics : stored metrics that have no signal of their own in the file (``rms_tangential_mm``
+        and its ``_true`` twin, ``update_time_s`` of a design that learns between executions);
+        a run written before they existed has none.
     """
 
     index: int
@@ -62,6 +65,11 @@ class ExecutionData:
     e_position_true_mm: FloatArray | None = None
     e_orientation_true_rad: FloatArray | None = None
     checks: dict[str, Any] | None = None
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+#: Metrics read from the execution's attributes as stored (no signal to recompute them from).
+STORED_METRICS = ("rms_tangential_mm", "rms_tangential_mm_true", "update_time_s")
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,6 +209,9 @@ def load_run(file: Path) -> RunData:
                         e_position_true_mm=_optional(g, "e_position_true", float),
                         e_orientation_true_rad=_optional(g, "e_orientation_true", float),
                         checks=None if limits is None else execution_checks(limits, g, q_start),
+                        metrics={
+                            key: float(g.attrs[key]) for key in STORED_METRICS if key in g.attrs
+                        },
                     )
                 )
     except InputError:

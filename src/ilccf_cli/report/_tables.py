@@ -54,7 +54,12 @@ class ExecutionMetrics:
     rms_position_mm, max_position_mm : position contour error over k = 1..T, mm.
     rms_orientation_rad, max_orientation_rad : orientation contour error over k = 1..T, rad.
     true : the same four metrics from the true joint positions, keyed like ``as_dict`` without
-        the ``_true`` suffix (empty when the run stores no true errors).
+        the ``_true`` suffix (empty when the run stores no true errors), and
+        ``rms_tangential_mm`` when stored.
+    rms_tangential_mm : RMS tangential error t(k)·(P(y(k)) − P_d(k)) over k = 1..T, mm, as
+        stored (None for a run written before the metric existed).
+    update_time_s : time the between-execution update after this execution took, s (None for
+        the online designs, which learn during the execution).
     checks : the execution against the joint limits (:func:`ilccf_cli.robot.limit_checks`), or
         None when the run stores no limits.
     """
@@ -66,6 +71,8 @@ class ExecutionMetrics:
     max_orientation_rad: float
     true: dict[str, float] = field(default_factory=dict)
     checks: dict[str, Any] | None = None
+    rms_tangential_mm: float | None = None
+    update_time_s: float | None = None
 
     @property
     def finite(self) -> bool:
@@ -94,6 +101,11 @@ class ExecutionMetrics:
         for key in METRIC_KEYS:
             out[key] = _finite(float(getattr(self, key)))
             out[f"{key}_true"] = _finite(self.true[key]) if key in self.true else None
+        tangential = self.rms_tangential_mm
+        out["rms_tangential_mm"] = None if tangential is None else _finite(tangential)
+        true_t = self.true.get("rms_tangential_mm")
+        out["rms_tangential_mm_true"] = None if true_t is None else _finite(true_t)
+        out["update_time_s"] = self.update_time_s
         if self.checks is not None:
             for key, value in self.checks.items():
                 out[key] = value.tolist() if isinstance(value, np.ndarray) else value
@@ -241,7 +253,15 @@ def _with_truth(e: ExecutionData) -> ExecutionMetrics:
     if e.e_position_true_mm is not None and e.e_orientation_true_rad is not None:
         t = execution_metrics(e.index, e.e_position_true_mm, e.e_orientation_true_rad)
         true = {key: float(getattr(t, key)) for key in METRIC_KEYS}
-    return replace(measured, true=true, checks=e.checks)
+    if "rms_tangential_mm_true" in e.metrics:
+        true["rms_tangential_mm"] = e.metrics["rms_tangential_mm_true"]
+    return replace(
+        measured,
+        true=true,
+        checks=e.checks,
+        rms_tangential_mm=e.metrics.get("rms_tangential_mm"),
+        update_time_s=e.metrics.get("update_time_s"),
+    )
 
 
 def summarize(run: RunData) -> RunSummary:
