@@ -44,12 +44,13 @@ from numpy.typing import NDArray
 from ilccf_cli.config._models import ExperimentConfig, MeasurementConfig
 from ilccf_cli.errors import InputError
 from ilccf_cli.fuzzy import Regulator
-from ilccf_cli.learning import FilteredLearner, TruncatedLearner, sampled_data_loop
+from ilccf_cli.learning import FilteredLearner, JointILC, TruncatedLearner, sampled_data_loop
 from ilccf_cli.learning._analysis import (
     JointLearning,
     LiftedFigures,
     Operator,
     Rational,
+    ZeroPhase,
     apply_response,
     bands_above,
     energy_band_hz,
@@ -282,7 +283,23 @@ def design_filters(design: Design, joint: int) -> tuple[Operator | None, Operato
     if isinstance(design.learner, FilteredLearner):
         f = design.learner.fir
         return Rational(f[::-1], advance=f.size - 1 + design.learner.fir_offset), None
+    if isinstance(design.learner, JointILC):
+        return _joint_ilc_filters(design.learner)
     return None, None
+
+
+def _joint_ilc_filters(learner: JointILC) -> tuple[Operator | None, Operator | None]:
+    """X and Q of joint-space ILC (issue 17): ``L = γ X G`` with ``G`` the surrogate inverse.
+
+    X is the phase lead ``z^δ`` (``z^{δ−1}`` for the lead law, whose G is 1 and whose L
+    already spans the relative degree: ``H X = z^δ P``); Q the zero-phase forward–backward
+    Butterworth, ``|B/A|²``. With ρ = 1 − γ the factor (*) is ``|Q (1 − γ F P X/P̂)|``.
+    """
+    lead = learner.lead - 1 if learner.law == "lead" else learner.lead
+    extra = Rational(np.ones(1), advance=lead) if lead > 0 else None
+    if learner.q_b is None or learner.q_a is None:
+        return extra, None
+    return extra, ZeroPhase(Rational(learner.q_b, learner.q_a))
 
 
 def joint_models(
@@ -318,7 +335,11 @@ def joint_models(
             JointLearning(
                 name=name,
                 plants=tuple(loop_filter(loop, i) for loop in loops),
-                learning=learning_filter(design.loop, i, n_e),
+                learning=(
+                    Rational(np.ones(1))
+                    if isinstance(learner, JointILC) and learner.law == "lead"
+                    else learning_filter(design.loop, i, n_e)
+                ),
                 measurement=F,
                 extra=extra,
                 robustness=robustness,
@@ -335,6 +356,22 @@ def joint_contour_error(eps: FloatArray, J: FloatArray, tangential: bool) -> Flo
     if J.shape[1] == J.shape[2]:
         return np.asarray(np.linalg.solve(J, e[..., None])[..., 0])
     return np.asarray(np.einsum("kmp,kp->km", np.linalg.pinv(J), e))
+
+
+def learnt_error(
+    design: Design, scenario: Scenario, y: FloatArray, eps: FloatArray, J: FloatArray
+) -> FloatArray:
+    """The joint-space error (T, m) a design learns from at the measured y (T + 1, m).
+
+    The contouring designs: ``J⁻¹ Π ε`` (:func:`joint_contour_error`), which is ``≈ y − q_d``
+    in the directions the contour constrains. Joint-space ILC: the joint tracking error itself,
+    ``y − q_d`` in the same sign (the learner's ``e = q_d − y`` with the sign of ε), tangential
+    part included; its effect on the contour error is computed from the forward kinematics of
+    the corrected joint path, as for the others.
+    """
+    if isinstance(design.learner, JointILC):
+        return np.asarray(y[1:] - scenario.path.q[1:])
+    return joint_contour_error(eps, J, design.tangential)
 
 
 def measurement_error(config: MeasurementConfig, ts: float, baseline: Execution) -> FloatArray:
@@ -366,6 +403,10 @@ def noise_gain(design: Design, scenario: Scenario, noise: FloatArray, rho: float
     if design.tangential:
         theta[5] = 1.0
     learner = design.learner
+    if isinstance(learner, JointILC):  # e = q_d − y: the noise enters as −n, from r = q_d
+        zeros = np.zeros((T, scenario.true_robot.m))
+        dr = learner.update(zeros, zeros, -noise[1:])
+        return np.asarray(np.sqrt(np.mean(dr**2, axis=0)))
     learner.reset()
     if isinstance(learner, FilteredLearner):  # lagged: rows come late, the last at the end
         dr = learner.execution(eps, J, np.broadcast_to(theta, (T, theta.size)))
@@ -414,7 +455,7 @@ def predict_iterations(
     for _ in range(iterations):
         y = _filtered(q, F, pad) if F is not None else q
         eps, J, _, _ = _measured_errors(scenario, y, design.tangential)
-        e_c = joint_contour_error(eps, J, design.tangential)
+        e_c = learnt_error(design, scenario, y, eps, J)
         for i, joint in enumerate(joints):
             chain = joint.plants[0].response(w) * joint.learning.response(w)
             if joint.extra is not None:
@@ -570,12 +611,15 @@ def analyze(
     done: list[Execution] = []
     run(scenario, settings, design, regulator, done.append, measurement)
     baseline = done[0]
-    rhos = rho_range(regulator, baseline)
+    if isinstance(design.learner, JointILC):  # no Θ: L = γ X G is (*) with ρ = 1 − γ
+        rhos = dict.fromkeys(RHO_LABELS, 1.0 - design.learner.gamma)
+    else:
+        rhos = rho_range(regulator, baseline)
     joints_model, scales, coupling = joint_models(design, scenario, config)
 
     q_true = baseline.response.q
     eps, J, e_pos, _ = _measured_errors(scenario, q_true, design.tangential)
-    e_c = joint_contour_error(eps, J, design.tangential)
+    e_c = learnt_error(design, scenario, q_true, eps, J)
     spectrum_hz, _ = spectrum(e_c[:, 0], ts)
     amplitudes = [spectrum(e_c[:, i], ts)[1] for i in range(e_c.shape[1])]
     band_hz = energy_band_hz(spectrum_hz, amplitudes, ERROR_BAND_SHARE)
