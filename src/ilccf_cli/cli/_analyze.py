@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.table import Table
 
@@ -15,6 +16,8 @@ from ilccf_cli.cli._set import SetOpt
 from ilccf_cli.config import load_experiment, parse_overrides
 from ilccf_cli.errors import InputError
 from ilccf_cli.report import analysis_figure
+from ilccf_cli.learning import NormOptimal
+from ilccf_cli.simulation._norm_optimal_analysis import NormOptimalAnalysis, analyze_norm_optimal
 from ilccf_cli.simulation._prediction import RHO_LABELS, AnalysisResult, analyze
 from ilccf_cli.storage import check_writable
 
@@ -39,7 +42,12 @@ _HELP = (
     "Nyquist at rho_min, mean rho and rho_max (F the measurement filter, P the true loop, P^ "
     "the design model as truncated), its bands above 1; the lifted error-propagation matrix "
     "over a window (spectral radius, induced 2-norm); the RMS update that the measurement alone "
-    "produces (noise gain); the predicted RMS position error of the next iterations; a verdict."
+    "produces (noise gain); the predicted RMS position error of the next iterations; a verdict.\n\n"
+    "joint-ilc: the same per joint with rho = 1 - gamma, X its phase lead and Q its zero-phase "
+    "filter; the error it learns is the joint error (tangential part included). norm-optimal: "
+    "the spectrum of the lifted iteration matrix I - G (G'W_e G + W_d)^-1 G'W_e over the window "
+    "(mid-path), for the model and through the true loop, per joint (joint output, with the "
+    "factor against frequency) or for the six contour components (contour output)."
 )
 
 
@@ -99,6 +107,24 @@ def analyze_command(
     config = prepared.loaded.config
     say = err_console if json_output else console
     say.print(f"{config.name}: simulating the baseline execution, then analysing…")
+    if isinstance(prepared.design.learner, NormOptimal):
+        spectral = analyze_norm_optimal(
+            prepared.scenario,
+            config,
+            prepared.design,
+            prepared.regulator,
+            prepared.settings(1, False),
+            prepared.measurement(),
+            window=window,
+        )
+        if json_output:
+            typer.echo(json.dumps(spectral.document(), indent=2))
+        else:
+            _print_norm_optimal(spectral)
+        if plot is not None:
+            _plot_spectrum(plot, spectral)
+            say.print(f"wrote {plot}")
+        return
     result = analyze(
         prepared.scenario,
         config,
@@ -157,4 +183,57 @@ def _plot(out: Path, result: AnalysisResult) -> None:
         result.spectrum_hz,
         {joint.name: joint.error_amplitude_rad for joint in result.joints},
         result.error_band_hz,
+    )
+
+
+def _print_norm_optimal(result: NormOptimalAnalysis) -> None:
+    """The norm-optimal analysis as a table: one row per joint, or one for the contour."""
+    console.print(
+        f"design [bold]norm-optimal[/] ({result.output} output) on {result.design_model}, "
+        f"W_Δ = {result.w_delta:g} I; true loop: {result.true_loop}; measurement filter: "
+        f"{result.measurement_filter}"
+    )
+    table = Table(
+        title=f"{result.name}: lifted iteration matrix I − G(GᵀW_eG + W_Δ)⁻¹GᵀW_e",
+        title_justify="left",
+        caption=f"over {result.window} samples from sample {result.window_start}; eig: model "
+        "(real, in (0, 1]); true: through the true loop; ‖·‖_W: induced by the W_e-norm",
+    )
+    headers = ["block", "eig min", "eig median", "eig max", "‖·‖_W model", "ρ true", "‖·‖_W true"]
+    if result.f_hz is not None:
+        headers.append("true max @ Hz")
+    for header in headers:
+        table.add_column(header, justify="left" if header == "block" else "right", no_wrap=True)
+    for b in result.blocks:
+        row = [
+            b.name,
+            f"{b.eigenvalues[0]:.3g}",
+            f"{np.median(b.eigenvalues):.3g}",
+            f"{b.eigenvalues[-1]:.4g}",
+            f"{b.norm_2_model:.4g}",
+            f"{b.spectral_radius_true:.4g}",
+            f"{b.norm_2_true:.4g}",
+        ]
+        if result.f_hz is not None and b.factor_true is not None:
+            k = int(np.argmax(b.factor_true))
+            row.append(f"{b.factor_true[k]:.3g} @ {result.f_hz[k]:.0f}")
+        table.add_row(*row)
+    console.print(table)
+    for note in result.notes:
+        console.print(f"[yellow]note[/]: {note}")
+    style = "green" if result.verdict.startswith("converges monotonically") else "red"
+    console.print(f"verdict: [bold {style}]{result.verdict}[/]")
+    console.print(f"analysis took {result.elapsed_s:.2f} s")
+
+
+def _plot_spectrum(out: Path, result: NormOptimalAnalysis) -> None:
+    """The sorted eigenvalues of each block (and the factor against frequency, joint output)."""
+    from ilccf_cli.report import spectrum_figure
+
+    spectrum_figure(
+        out,
+        f"{result.name}: norm-optimal ({result.output}), verdict: {result.verdict}",
+        {b.name: b.eigenvalues for b in result.blocks},
+        result.f_hz,
+        {b.name: b.factor_true for b in result.blocks if b.factor_true is not None},
     )

@@ -1,6 +1,6 @@
 """Report: the paper's tables and figures from run files, and the timing of the online work."""
 
-from ilccf_cli.report._analysis_figure import analysis_figure
+from ilccf_cli.report._analysis_figure import analysis_figure, spectrum_figure
 from ilccf_cli.report._figures import timing_figure, write_figures
 from ilccf_cli.report._read import (
     ExecutionData,
@@ -37,6 +37,7 @@ __all__ = [
     "TimingInputs",
     "TimingSamples",
     "analysis_figure",
+    "spectrum_figure",
     "best_iteration",
     "execution_metrics",
     "load_run",

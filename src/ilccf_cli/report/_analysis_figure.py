@@ -114,3 +114,54 @@ def _merged(bands: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
         else:
             out.append((a, b))
     return out
+
+
+def spectrum_figure(
+    out: Path,
+    title: str,
+    eigenvalues: Mapping[str, FloatArray],
+    f_hz: FloatArray | None,
+    factors: Mapping[str, FloatArray],
+) -> Path:
+    """Draw the sorted eigenvalues of a norm-optimal iteration matrix per block (issue 17).
+
+    Parameters
+    ----------
+    out : Path
+        PNG file to write.
+    title : str
+        Figure title.
+    eigenvalues : mapping
+        Per block (joint, or "contour"), the eigenvalues of the model's iteration matrix.
+    f_hz : ndarray or None
+        Frequency grid of ``factors`` (joint output), Hz.
+    factors : mapping
+        Per joint, the factor against frequency through the true loop (may be empty).
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
+    panels = 2 if f_hz is not None and factors else 1
+    fig = _figure(9.0, 3.6 * panels)
+    axes = np.atleast_1d(fig.subplots(panels, 1))
+    for i, (name, eig) in enumerate(eigenvalues.items()):
+        axes[0].plot(np.arange(len(eig)) / max(len(eig) - 1, 1), eig, color=f"C{i}", label=name)
+    axes[0].set_yscale("log")
+    axes[0].set_xlabel("eigenvalue rank / count")
+    axes[0].set_ylabel("eigenvalue (model)")
+    axes[0].legend(fontsize=7, ncol=3)
+    axes[0].grid(True, which="both", alpha=0.3)
+    if panels == 2 and f_hz is not None:
+        keep = f_hz > 0
+        for i, (name, curve) in enumerate(factors.items()):
+            axes[1].plot(f_hz[keep], curve[keep], color=f"C{i}", label=name, lw=1.0)
+        axes[1].axhline(1.0, color="black", ls="--", lw=1.0)
+        axes[1].set_xscale("log")
+        axes[1].set_yscale("log")
+        axes[1].set_xlabel("frequency, Hz")
+        axes[1].set_ylabel("factor, true loop")
+        axes[1].grid(True, which="both", alpha=0.3)
+    fig.suptitle(title, fontsize=9)
+    return _save(fig, out)
