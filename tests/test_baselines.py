@@ -31,7 +31,7 @@ BASELINES = tuple(
 
 
 def _ideal_case1(tmp_path: Path, learning: str, executions: int) -> list[dict[str, float]]:
-    """Metrics of ``executions`` executions of Case 1 with an ideal measurement under ``learning``."""
+    """Metrics of ``executions`` executions of ideal-measurement Case 1 under ``learning``."""
     text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
     ideal = text.split("\n[measurement]")[0].replace('"../', f'"{CONFIGS}/')
     ideal = re.sub(r"\[learning\][^\[]*", f"[learning]\n{learning}\n\n", ideal)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 from scipy.linalg import toeplitz
 from scipy.signal import lfilter
-from pydantic import ValidationError
 
 from ilccf_cli.config._models import JointILCDesign, NormOptimalDesign
 from ilccf_cli.learning import (
@@ -102,7 +102,10 @@ def test_surrogate_inverse_inverts_the_surrogate_away_from_the_end():
     np.testing.assert_allclose(ilc.learning_filter(y)[:-1], r[:-1], rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.parametrize(("joint", "gamma", "lead", "cutoff"), [(0, 0.5, 0, 100.0), (2, 0.75, 3, 40.0), (5, 0.7, 4, 20.0)])
+@pytest.mark.parametrize(
+    ("joint", "gamma", "lead", "cutoff"),
+    [(0, 0.5, 0, 100.0), (2, 0.75, 3, 40.0), (5, 0.7, 4, 20.0)],
+)
 def test_joint_ilc_factor_per_frequency_matches_the_closed_form_within_5_percent(
     joint, gamma, lead, cutoff
 ):

@@ -195,6 +195,7 @@ def test_report_json_has_exactly_the_specified_keys(synthetic: Path) -> None:
     }
     assert run["name"] == "synthetic" and run["file"] == str(synthetic)
     keys = METRIC_KEYS | {f"{k}_true" for k in METRIC_KEYS - {"index"}} | CHECK_KEYS
+    keys |= {"rms_tangential_mm", "rms_tangential_mm_true", "update_time_s"}  # issue 17
     assert [set(e) for e in run["executions"]] == [keys] * 3
     assert set(run["best"]) == keys
     assert run["best_chosen_by"] == "measured"

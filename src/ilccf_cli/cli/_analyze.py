@@ -15,8 +15,8 @@ from ilccf_cli.cli._prepare import prepare
 from ilccf_cli.cli._set import SetOpt
 from ilccf_cli.config import load_experiment, parse_overrides
 from ilccf_cli.errors import InputError
-from ilccf_cli.report import analysis_figure
 from ilccf_cli.learning import NormOptimal
+from ilccf_cli.report import analysis_figure
 from ilccf_cli.simulation._norm_optimal_analysis import NormOptimalAnalysis, analyze_norm_optimal
 from ilccf_cli.simulation._prediction import RHO_LABELS, AnalysisResult, analyze
 from ilccf_cli.storage import check_writable

@@ -14,6 +14,7 @@ from ilccf_cli.cli._prepare import prepare
 from ilccf_cli.cli._set import SetOpt
 from ilccf_cli.config import load_experiment, parse_overrides
 from ilccf_cli.errors import InputError
+from ilccf_cli.learning import JointILC, NormOptimal
 from ilccf_cli.report import (
     PARTS,
     TimingInputs,
@@ -98,6 +99,12 @@ def check_timing(
     prepared = prepare(load_experiment(experiment, parse_overrides(set_)))
     config, scenario = prepared.loaded.config, prepared.scenario
     design, regulator = prepared.design, prepared.regulator
+    if isinstance(design.learner, JointILC | NormOptimal):
+        raise InputError(
+            f"{experiment}: design {design.name!r} learns between executions, not per sample: "
+            "check-timing measures the online per-sample work; the time of each update is "
+            "stored in the run file (update_time_s) and shown by `ilccf report`"
+        )
     say = err_console if json_output else console
     T = scenario.path.samples
     say.print(f"{config.name}: simulating a baseline execution of {T} samples…")

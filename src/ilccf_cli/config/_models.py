@@ -438,7 +438,11 @@ class NormOptimalDesign(LearningBase):
 
 
 Learning = Annotated[
-    PaperDesign | RobustDesign | UntruncatedDesign | FilteredDesign | JointILCDesign
+    PaperDesign
+    | RobustDesign
+    | UntruncatedDesign
+    | FilteredDesign
+    | JointILCDesign
     | NormOptimalDesign,
     Field(discriminator="design"),
 ]

@@ -123,7 +123,7 @@ class JointILC:
     def update(self, r: FloatArray, r_desired: FloatArray, e: FloatArray) -> FloatArray:
         """Return r_{j+1} (T, m) from r_j (T, m), q_d(0..T−1) (T, m) and e_j (T, m) at k = 1..T."""
         correction = r - r_desired + self.learning_filter(e)
-        return r_desired + zero_phase(correction, self.q_b, self.q_a)
+        return np.asarray(r_desired + zero_phase(correction, self.q_b, self.q_a), dtype=float)
 
     def response(self, w: FloatArray, joint: int) -> tuple[ComplexArray, FloatArray]:
         """``L(e^{iω})`` (complex) and ``|Q(e^{iω})|`` of one joint on the grid w (rad/sample)."""
@@ -132,12 +132,13 @@ class JointILC:
         if self.law == "inverse":
             a1, a2, g = self.coefficients()
             L = L * (z + a1[joint] + a2[joint] / z) / g[joint]
+        out: ComplexArray = np.asarray(L, dtype=np.complex128)
         if self.q_b is None or self.q_a is None:
-            return L, np.ones_like(np.asarray(w, dtype=float))
+            return out, np.ones(len(w), dtype=np.float64)
         zi = 1.0 / z
         B = np.polyval(self.q_b[::-1], zi)
         A = np.polyval(self.q_a[::-1], zi)
-        return L, np.abs(B / A) ** 2
+        return out, np.asarray(np.abs(B / A) ** 2, dtype=np.float64)
 
 
 def joint_ilc_factor(L: ComplexArray, Q: FloatArray, P: ComplexArray) -> FloatArray:
@@ -213,7 +214,7 @@ def norm_optimal_update(
 
 
 def lifted_output_map(A: FloatArray, B: FloatArray, D: FloatArray) -> FloatArray:
-    """The lifted ``G`` (T p, T m): block (k, i) = ``D[k] A^{k−i} B`` for i ≤ k (readable reference)."""
+    """The lifted ``G`` (T p, T m): block (k, i) = ``D[k] A^{k−i} B``, i ≤ k (the reference)."""
     T, p, n = D.shape
     m = B.shape[1]
     markov = np.empty((T, n, m))  # A^s B
@@ -227,20 +228,16 @@ def lifted_output_map(A: FloatArray, B: FloatArray, D: FloatArray) -> FloatArray
     return G
 
 
-def norm_optimal_dense(
-    G: FloatArray, e: FloatArray, w_e: FloatArray, w_delta: float
-) -> FloatArray:
+def norm_optimal_dense(G: FloatArray, e: FloatArray, w_e: FloatArray, w_delta: float) -> FloatArray:
     """``(Gᵀ W_e G + W_Δ)⁻¹ Gᵀ W_e e`` by a dense solve, e (T, p) → Δr (T, m) (reference)."""
     T, p = e.shape
     m = G.shape[1] // T
     W = np.tile(np.asarray(w_e, dtype=float), T)
     H = G.T @ (W[:, None] * G) + w_delta * np.eye(T * m)
-    return np.linalg.solve(H, G.T @ (W * e.ravel())).reshape(T, m)
+    return np.asarray(np.linalg.solve(H, G.T @ (W * e.ravel())).reshape(T, m), dtype=float)
 
 
-def norm_optimal_iteration_matrix(
-    G: FloatArray, w_e: FloatArray, w_delta: float
-) -> FloatArray:
+def norm_optimal_iteration_matrix(G: FloatArray, w_e: FloatArray, w_delta: float) -> FloatArray:
     """The lifted error iteration matrix ``I − G (Gᵀ W_e G + W_Δ)⁻¹ Gᵀ W_e`` (T p, T p)."""
     Tp = G.shape[0]
     p = len(w_e)

@@ -60,11 +60,7 @@ def norm_optimal_design(
 ) -> tuple[DiscreteLoop, NormOptimal]:
     """The design model (``base``, then the learning filter if included) and the learner."""
     loop = base
-    if (
-        learning.include_filter
-        and measurement is not None
-        and "filter" in measurement.learning
-    ):
+    if learning.include_filter and measurement is not None and "filter" in measurement.learning:
         b, a = butterworth(
             measurement.filter.cutoff_hz, measurement.filter.order, 1.0 / scenario.ts
         )

@@ -194,7 +194,7 @@ def analyze_norm_optimal(
     learner = design.learner
     if not isinstance(learner, NormOptimal):
         raise TypeError("analyze_norm_optimal needs the norm-optimal design")
-    T, m = scenario.path.samples, scenario.true_robot.m
+    T = scenario.path.samples
     N = min(window, T)
     k0 = (T - N) // 2
     true_loops, true_text = _true_loops(scenario, config)

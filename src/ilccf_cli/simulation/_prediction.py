@@ -44,7 +44,13 @@ from numpy.typing import NDArray
 from ilccf_cli.config._models import ExperimentConfig, MeasurementConfig
 from ilccf_cli.errors import InputError
 from ilccf_cli.fuzzy import Regulator
-from ilccf_cli.learning import FilteredLearner, JointILC, TruncatedLearner, sampled_data_loop
+from ilccf_cli.learning import (
+    FilteredLearner,
+    JointILC,
+    NormOptimal,
+    TruncatedLearner,
+    sampled_data_loop,
+)
 from ilccf_cli.learning._analysis import (
     JointLearning,
     LiftedFigures,
@@ -407,6 +413,8 @@ def noise_gain(design: Design, scenario: Scenario, noise: FloatArray, rho: float
         zeros = np.zeros((T, scenario.true_robot.m))
         dr = learner.update(zeros, zeros, -noise[1:])
         return np.asarray(np.sqrt(np.mean(dr**2, axis=0)))
+    if isinstance(learner, NormOptimal):
+        raise TypeError("noise_gain: norm-optimal is analysed by its iteration matrix")
     learner.reset()
     if isinstance(learner, FilteredLearner):  # lagged: rows come late, the last at the end
         dr = learner.execution(eps, J, np.broadcast_to(theta, (T, theta.size)))

@@ -342,9 +342,10 @@ def run(
             on_execution(execution)
             done.append(execution)
             raise DivergenceError(f"execution {j}: {bound}")
-        if settings.learn and design is not None and design.between:
+        between = design.learner if design is not None else None
+        if settings.learn and isinstance(between, JointILC | NormOptimal):
             started = _time.perf_counter()
-            execution.r_next = between_update(design.learner, path.q, r, response.y, eps, J)
+            execution.r_next = between_update(between, path.q, r, response.y, eps, J)
             execution.update_time_s = _time.perf_counter() - started
             execution.metrics["update_time_s"] = execution.update_time_s
             if not np.all(np.isfinite(execution.r_next)):
@@ -364,7 +365,7 @@ def run(
             learner = design.learner
             if isinstance(learner, FilteredLearner):  # rows final with a lag, same data
                 dr = learner.execution(eps, J, theta)
-            else:
+            elif isinstance(learner, TruncatedLearner | StateSpaceLearner):
                 learner.reset()
                 dr = np.empty_like(r)
                 for k in range(T):
