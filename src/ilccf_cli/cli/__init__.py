@@ -11,6 +11,7 @@ def _register() -> None:
         _fuzzy,
         _report,
         _run,
+        _schema,
         _sweep,
         _timing,
         _validate,

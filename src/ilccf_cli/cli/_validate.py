@@ -1,8 +1,7 @@
-"""``ilccf validate`` and ``ilccf schema``."""
+"""``ilccf validate``."""
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Annotated, Any
@@ -14,7 +13,7 @@ from rich.table import Table
 from ilccf_cli.cli._app import app, console, handle_errors
 from ilccf_cli.cli._prepare import check_run_size, prepare
 from ilccf_cli.cli._set import SetOpt
-from ilccf_cli.config import ExperimentConfig, load_experiment, parse_overrides
+from ilccf_cli.config import load_experiment, parse_overrides
 from ilccf_cli.learning import (
     discrete_zeros,
     natural_frequency_damping,
@@ -132,9 +131,3 @@ def _limits_table(limits: JointLimits, names: tuple[str, ...], q: Any, ts: float
             f"{limits.effort[j]:g}",
         )
     return table
-
-
-@app.command()
-def schema() -> None:
-    """Print the JSON Schema of the experiment config."""
-    typer.echo(json.dumps(ExperimentConfig.model_json_schema(), indent=2))

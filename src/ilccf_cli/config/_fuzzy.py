@@ -48,6 +48,7 @@ from pydantic import (
     model_validator,
 )
 
+from ilccf_cli.config._schema import null_as
 from ilccf_cli.config._toml import load_toml, locate, read_text, validate
 from ilccf_cli.errors import InputError
 from ilccf_cli.fuzzy import (
@@ -59,7 +60,8 @@ from ilccf_cli.fuzzy import (
     parse_unified_text,
 )
 
-_STRICT = ConfigDict(extra="forbid")
+# Strict types, as the other configs: "0.5" is not a number, true is not 1.
+_STRICT = ConfigDict(extra="forbid", strict=True)
 
 
 class UniversesConfig(BaseModel):
@@ -165,7 +167,8 @@ class IndependentRegulatorConfig(BaseModel):
 
     kind: Literal["fuzzy-independent"] = Field(description="Regulator kind.")
     universes: UniversesConfig | None = Field(
-        description="Five universe maxima, or the string 'baseline' (set from the baseline run)."
+        description="Five universe maxima, or the string 'baseline' (set from the baseline run).",
+        json_schema_extra=null_as("baseline"),
     )
     output: OutputRangeConfig = Field(
         default_factory=OutputRangeConfig, description="Output range of rho."
@@ -189,7 +192,8 @@ class UnifiedRegulatorConfig(BaseModel):
 
     kind: Literal["fuzzy-unified"] = Field(description="Regulator kind.")
     universes: UniversesConfig | None = Field(
-        description="Five universe maxima, or the string 'baseline' (set from the baseline run)."
+        description="Five universe maxima, or the string 'baseline' (set from the baseline run).",
+        json_schema_extra=null_as("baseline"),
     )
     output: OutputRangeConfig = Field(
         default_factory=OutputRangeConfig, description="Output range; constants are its peaks."

@@ -18,9 +18,12 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    WithJsonSchema,
     field_validator,
     model_validator,
 )
+
+from ilccf_cli.config._schema import NO_NEWLINE, NONZERO, equal_lengths
 
 #: Largest number of samples T of one execution (100 s at 1 ms); checked before allocating.
 MAX_SAMPLES = 100_000
@@ -37,6 +40,13 @@ class Strict(BaseModel):
 def _true_as_text(value: object) -> object:
     """TOML ``true`` for a choice whose option is named "true" (``velocity = true``)."""
     return "true" if value is True else value
+
+
+def _no_bool(value: object) -> object:
+    """Refuse TOML ``true``/``false`` where a number is chosen (``order = true`` is not 1)."""
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number, found {value}")
+    return value
 
 
 Kp = Annotated[float, Field(strict=True, ge=1e-3, le=1e8)]
@@ -86,6 +96,11 @@ class Uncertainty(Strict):
 
 LimitNumber = Annotated[float, Field(strict=True)]
 LimitValue = LimitNumber | list[LimitNumber] | None
+# Positive or inf: checked by LimitsConfig._positive_limit (its message), stated for the schema.
+PositiveLimit = Annotated[
+    float, Field(strict=True), WithJsonSchema({"type": "number", "exclusiveMinimum": 0})
+]
+PositiveLimitValue = PositiveLimit | list[PositiveLimit] | None
 
 
 class LimitsConfig(Strict):
@@ -99,10 +114,10 @@ class LimitsConfig(Strict):
 
     lower_rad: LimitValue = Field(default=None, description="Lower joint position limits, rad.")
     upper_rad: LimitValue = Field(default=None, description="Upper joint position limits, rad.")
-    velocity_rad_s: LimitValue = Field(
+    velocity_rad_s: PositiveLimitValue = Field(
         default=None, description="Largest joint speed abs(qdot), rad/s (positive or inf)."
     )
-    effort_nm: LimitValue = Field(
+    effort_nm: PositiveLimitValue = Field(
         default=None,
         description="Largest joint torque abs(tau), N m (positive or inf): the servo saturates "
         "its torque here, as a drive does.",
@@ -150,7 +165,7 @@ class CircleConfig(Strict):
         description="Centre c, mm, each coordinate in [-1e4, 1e4]."
     )
     normal: tuple[Direction, Direction, Direction] = Field(
-        description="Plane normal n (normalised on load)."
+        description="Plane normal n (normalised on load).", json_schema_extra=NONZERO
     )
 
     @field_validator("normal")
@@ -165,7 +180,9 @@ class OrientationConfig(Strict):
     """Fixed tool orientation along the path."""
 
     tool_axis: tuple[Direction, Direction, Direction] = Field(
-        default=(0.0, 0.0, -1.0), description="Desired tool axis O_d (normalised on load)."
+        default=(0.0, 0.0, -1.0),
+        description="Desired tool axis O_d (normalised on load).",
+        json_schema_extra=NONZERO,
     )
     q6_rad: Angle = Field(default=0.0, description="Desired last-joint angle q6_d, rad.")
 
@@ -274,8 +291,10 @@ class UntruncatedDesign(LearningBase):
     model: Literal["zoh", "sampled-data"] = Field(
         default="sampled-data", description="Design model of the closed loop."
     )
-    surrogate: bool = Field(default=True, description="Remove the sampling zero (R1).")
-    tangential: bool = Field(default=True, description="Add the tangential component (R2).")
+    surrogate: bool = Field(strict=True, default=True, description="Remove the sampling zero (R1).")
+    tangential: bool = Field(
+        strict=True, default=True, description="Add the tangential component (R2)."
+    )
 
 
 class FilteredDesign(LearningBase):
@@ -290,11 +309,12 @@ class FilteredDesign(LearningBase):
     """
 
     design: Literal["filtered"] = Field(description="Design name.")
-    n_e: int = Field(default=30, ge=1, description="Gains kept per row, N_e.")
+    n_e: int = Field(strict=True, default=30, ge=1, description="Gains kept per row, N_e.")
     model: Literal["zoh", "sampled-data"] = Field(
         default="sampled-data", description="Loop whose sampling zero the surrogate removes."
     )
     filter_taps: int = Field(
+        strict=True,
         default=50,
         ge=1,
         le=1000,
@@ -304,6 +324,7 @@ class FilteredDesign(LearningBase):
         "learning measurement has no filter.",
     )
     theta_half_width: int = Field(
+        strict=True,
         default=25,
         ge=0,
         description="Half-width h (samples) of the zero-phase Hann window that smooths Theta "
@@ -311,6 +332,7 @@ class FilteredDesign(LearningBase):
         "filter_taps - 1 unless the filter is off; 0 leaves Theta alone.",
     )
     start_samples: int | None = Field(
+        strict=True,
         default=None,
         ge=0,
         description="Samples at the start where an error within half an encoder count (through "
@@ -319,6 +341,7 @@ class FilteredDesign(LearningBase):
         "by one encoder count. No effect without quantization in the learning measurement.",
     )
     dead_zone: float = Field(
+        strict=True,
         default=1.0,
         ge=0.0,
         description="Dead zone on the local RMS amplitude of each contour component of the "
@@ -328,6 +351,7 @@ class FilteredDesign(LearningBase):
     )
 
     dead_zone_half_width: int = Field(
+        strict=True,
         default=25,
         ge=0,
         le=500,
@@ -370,6 +394,7 @@ class FuzzyRegulatorRef(Strict):
         "the measurement floor of each component (RMS of eps_i of the measured desired path).",
     )
     floor_factor: float = Field(
+        strict=True,
         default=10.0,
         gt=0.0,
         description="For universes = floor: universe of each component as a multiple of its "
@@ -397,6 +422,8 @@ Stage = Literal["noise", "quantization", "filter"]
 
 class NoiseConfig(Strict):
     """Measurement noise w(t) on every joint (SPEC section 5)."""
+
+    model_config = ConfigDict(json_schema_extra=equal_lengths("frequencies_hz", "amplitudes_rad"))
 
     frequencies_hz: list[Annotated[float, Field(strict=True, gt=0.0, le=1e6)]] = Field(
         default=[55.0, 65.0],
@@ -451,7 +478,9 @@ class FilterConfig(Strict):
         le=1e6,
         description="Cutoff frequency, Hz (below Nyquist).",
     )
-    order: Literal[1, 2] = Field(default=2, description="Filter order, 1 or 2.")
+    order: Annotated[Literal[1, 2], BeforeValidator(_no_bool)] = Field(
+        default=2, description="Filter order, 1 or 2."
+    )
 
 
 class MeasurementConfig(Strict):
@@ -465,7 +494,11 @@ class MeasurementConfig(Strict):
     servo: list[Stage] = Field(
         default=[], description="Stages applied to the servo's position feedback."
     )
-    velocity: Annotated[Literal["true", "difference"], BeforeValidator(_true_as_text)] = Field(
+    velocity: Annotated[
+        Literal["true", "difference"],
+        BeforeValidator(_true_as_text),
+        WithJsonSchema({"enum": ["true", "difference", True]}),
+    ] = Field(
         default="true",
         description="Servo velocity feedback: the true velocity, or the backward difference of the "
         "servo's position feedback over one tick.",
@@ -535,6 +568,7 @@ class ExperimentConfig(Strict):
     name: str = Field(
         pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$",
         description="Name of the run (default output runs/<name>.h5): letters, digits, _ . -",
+        json_schema_extra=NO_NEWLINE,
     )
     description: str = Field(default="", description="What the experiment shows.")
     robot: str = Field(description="Robot TOML, relative to this file.")

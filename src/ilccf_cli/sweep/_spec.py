@@ -40,16 +40,22 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
 from ilccf_cli.config._overrides import toml_value
+from ilccf_cli.config._schema import NO_NEWLINE, JsonDict, file_schema
 from ilccf_cli.config._toml import load_toml, locate, validate
 from ilccf_cli.errors import InputError
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # Strict types, as the other configs: "64" is not a number, true is not 1.
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class Range(_Strict):
     """Evenly spaced values: ``start`` to ``stop`` by ``step``, or ``num`` values."""
+
+    model_config = ConfigDict(
+        json_schema_extra={"oneOf": [{"required": ["step"]}, {"required": ["num"]}]}
+    )
 
     start: int | float = Field(description="First value.")
     stop: int | float = Field(
@@ -98,6 +104,13 @@ class SeedDraw(_Strict):
 class UniformDraw(_Strict):
     """Uniform on [low, high) (loguniform: its logarithm uniform; low > 0)."""
 
+    model_config = ConfigDict(
+        json_schema_extra={
+            "if": {"properties": {"distribution": {"const": "loguniform"}}},
+            "then": {"properties": {"low": {"exclusiveMinimum": 0}}},
+        }
+    )
+
     distribution: Literal["uniform", "loguniform"] = Field(description="Distribution name.")
     low: float = Field(description="Lower bound.")
     high: float = Field(description="Upper bound.")
@@ -126,6 +139,12 @@ class IntegersDraw(_Strict):
     low: int = Field(description="Smallest value.")
     high: int = Field(description="Largest value.")
 
+    @model_validator(mode="after")
+    def _ordered(self) -> IntegersDraw:
+        if self.high < self.low:
+            raise ValueError(f"expected high >= low, found {self.high} < {self.low}")
+        return self
+
 
 class ChoiceDraw(_Strict):
     """One of the listed values, each equally likely."""
@@ -144,6 +163,7 @@ class _SweepBase(_Strict):
     name: str = Field(
         pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$",
         description="Name of the sweep (default folder sweeps/<name>).",
+        json_schema_extra=NO_NEWLINE,
     )
     description: str = Field(default="", description="What the sweep shows.")
     experiment: str = Field(description="Base experiment TOML, relative to this file.")
@@ -310,3 +330,64 @@ def load_sweep(file: Path) -> Sweep:
     if clash:
         raise InputError(f"{file}: field 'set.{clash[0]}': the key is also an axis")
     return Sweep(file, text, spec, experiment, tuple(_points(spec, file)))
+
+
+def _nonempty_lists(leaf: JsonDict) -> JsonDict:
+    """``leaf`` with its array branches at least one item long (``[]`` has no values)."""
+    branches = leaf.get("oneOf") or leaf.get("anyOf")
+    if branches is None:
+        return leaf
+    key = "oneOf" if "oneOf" in leaf else "anyOf"
+    fixed = [{**b, "minItems": 1} if b.get("type") == "array" else b for b in branches]
+    return {**leaf, key: fixed}
+
+
+def sweep_schema() -> JsonDict:
+    """The JSON Schema of a sweep file as written: ``axes`` and ``set`` as nested tables.
+
+    The loader flattens ``[axes]`` and ``[set]`` before validating (a table without a leaf key,
+    one of ``start stop step num distribution values low high``, is a level of a dotted key), so
+    the models describe the flat form. Here an axis is a leaf (a list of values or a range for
+    grid and zip, a distribution for monte-carlo) or a table of axes with no leaf key, and
+    ``axes`` must hold at least one leaf (tables that hold only empty tables flatten to nothing).
+    """
+    target = Annotated[SpecModel, Field(discriminator="kind")]
+    schema = file_schema(
+        "sweep",
+        target,
+        "ilccf sweep",
+        "A sweep (configs/sweeps/*.toml): a base experiment, the overrides of every point "
+        "([set]) and the axes it varies ([axes]), as a grid, a zip or monte-carlo draws.",
+    )
+    defs = schema["$defs"]
+    not_leaf = {"not": {"enum": sorted(_LEAF_KEYS)}}
+    defs["EmptyAxesTable"] = {
+        "type": "object",
+        "propertyNames": not_leaf,
+        "additionalProperties": {"$ref": "#/$defs/EmptyAxesTable"},
+    }
+    for model, leaf_name in (
+        (GridSweep, "Values"),
+        (ZipSweep, "Values"),
+        (MonteCarloSweep, "Draw"),
+    ):
+        properties = defs[model.__name__]["properties"]
+        axes = properties["axes"]
+        axis, table = f"{leaf_name}Axis", f"{leaf_name}AxesTable"
+        defs[axis] = {
+            "anyOf": [_nonempty_lists(axes["additionalProperties"]), {"$ref": f"#/$defs/{table}"}]
+        }
+        defs[table] = {
+            "description": "A level of dotted axis keys: [axes.regulator] rho = ... is "
+            '"regulator.rho" = ...',
+            "type": "object",
+            "propertyNames": not_leaf,
+            "additionalProperties": {"$ref": f"#/$defs/{axis}"},
+        }
+        properties["axes"] = {
+            "description": axes["description"] + " Dotted keys quoted or as sub-tables.",
+            "type": "object",
+            "additionalProperties": {"$ref": f"#/$defs/{axis}"},
+            "not": {"type": "object", "additionalProperties": {"$ref": "#/$defs/EmptyAxesTable"}},
+        }
+    return schema
