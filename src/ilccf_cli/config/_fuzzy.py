@@ -326,7 +326,7 @@ def load_regulator_config(
     kind = data.get("kind")
     if kind is None:
         raise InputError(f"{path}: field 'kind': required key is missing; allowed: {allowed}")
-    if kind not in _KINDS:
+    if not isinstance(kind, str) or kind not in _KINDS:
         line = locate(text, ("kind",))
         where = f"{path}:{line}" if line else str(path)
         raise InputError(f"{where}: field 'kind': found {kind!r}; allowed: {allowed}")

@@ -44,10 +44,14 @@ from ilccf_cli.config._schema import NO_NEWLINE, JsonDict, file_schema
 from ilccf_cli.config._toml import load_toml, locate, validate
 from ilccf_cli.errors import InputError
 
+#: Most values of one range (as many as the largest number of Monte Carlo draws).
+MAX_VALUES = 100_000
+
 
 class _Strict(BaseModel):
     # Strict types, as the other configs: "64" is not a number, true is not 1.
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    # and finite bounds: a range to inf or a draw from -inf has no points.
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class Range(_Strict):
@@ -61,8 +65,13 @@ class Range(_Strict):
     stop: int | float = Field(
         description="Last value (with step: included when it is on the step)."
     )
-    step: int | float | None = Field(default=None, gt=0, description="Spacing (or give num).")
-    num: int | None = Field(default=None, ge=1, description="Number of values (or give step).")
+    # gt on each member: on the union pydantic writes a "gt" that no JSON Schema validator knows.
+    step: Annotated[int, Field(gt=0)] | Annotated[float, Field(gt=0)] | None = Field(
+        default=None, description="Spacing (or give num)."
+    )
+    num: int | None = Field(
+        default=None, ge=1, le=MAX_VALUES, description="Number of values (or give step)."
+    )
 
     @model_validator(mode="after")
     def _one_of_step_num(self) -> Range:
@@ -70,6 +79,11 @@ class Range(_Strict):
             raise ValueError("expected exactly one of step and num")
         if self.stop < self.start:
             raise ValueError(f"expected stop >= start, found {self.stop:g} < {self.start:g}")
+        if self.step is not None and (self.stop - self.start) / self.step >= MAX_VALUES:
+            raise ValueError(
+                f"expected at most {MAX_VALUES} values, found {self.start:g} to {self.stop:g} "
+                f"by {self.step:g}"
+            )
         return self
 
     def values(self) -> list[Any]:
@@ -190,7 +204,7 @@ class MonteCarloSweep(_SweepBase):
     """``draws`` seeded draws of the axes' distributions."""
 
     kind: Literal["monte-carlo"] = Field(description="Sweep kind.")
-    draws: int = Field(ge=1, le=100_000, description="Number of points.")
+    draws: int = Field(ge=1, le=MAX_VALUES, description="Number of points.")
     seed: int = Field(default=0, ge=0, description="Seed of the draws.")
     axes: dict[str, Draw] = Field(min_length=1, description="KEY = distribution.")
 
