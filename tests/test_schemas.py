@@ -274,6 +274,28 @@ GOOD = {
             {"lower_rad": -math.inf, "upper_rad": [math.inf] * 6, "effort_nm": math.inf},
         ),
     ),
+    "limits and servo rate": (
+        "robot",
+        ROBOT,
+        lambda d: (
+            _set(
+                "limits",
+                {
+                    "lower_rad": -3.0,
+                    "upper_rad": [3.0] * 6,
+                    "velocity_rad_s": 2.5,
+                    "effort_nm": [100.0] * 6,
+                },
+            )(d),
+            _set("servo.rate_hz", 2000.0)(d),
+        ),
+    ),
+    "filtered: start samples": ("experiment", CASE1_30, _set("learning.start_samples", 10)),
+    "fuzzy ref: floor universes": (
+        "experiment",
+        "experiments/case4_ilccfi_30.toml",
+        _set("regulator.floor_factor", 5),
+    ),
     "universes = baseline": ("regulator", FUZZY, _set("universes", "baseline")),
     "sweep axes as nested tables": (
         "sweep",
@@ -357,14 +379,51 @@ def _integer_as_float(node: Any, probe: Any) -> bool:
     return type(node) is int and isinstance(probe, float) and probe.is_integer()
 
 
-@pytest.mark.parametrize(
-    "file", sorted(CONFIGS.rglob("*.toml")), ids=lambda p: str(p.relative_to(CONFIGS))
-)
+def _plain(value: Any) -> Any:
+    """A model dump as TOML data: tuples as lists, None (a key TOML cannot write) left out."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _every_field(kind: str, file: Path) -> dict[str, Any]:
+    """The file with every field written out, defaults included (as the loader read it)."""
+    data = tomllib.loads(file.read_text(encoding="utf-8"))
+    if kind == "sweep":
+        return _plain(load_sweep(file).spec.model_dump())
+    if kind == "regulator":
+        return _plain(load_regulator_config(file)[0].model_dump())
+    model = {"experiment": ExperimentConfig, "robot": RobotConfig, "path": PathConfig}[kind]
+    return _plain(model.model_validate(data).model_dump())
+
+
+def _bases() -> Iterator[Any]:
+    for file in sorted(CONFIGS.rglob("*.toml")):
+        name = str(file.relative_to(CONFIGS))
+        yield pytest.param(file, "as written", id=f"{name}-as-written")
+        yield pytest.param(file, "every field", id=f"{name}-every-field")
+    # No shipped experiment uses the untruncated design: one with every field of it.
+    yield pytest.param(CONFIGS / CASE1, "untruncated", id="untruncated-design-every-field")
+    for name in GOOD:  # fields the shipped files leave out ([limits], start_samples, ...)
+        yield pytest.param(CONFIGS / GOOD[name][1], name, id=f"good-variant-{name}")
+
+
+@pytest.mark.parametrize(("file", "form"), list(_bases()))
 def test_schema_and_loader_agree_on_every_field_replaced_by_another_type_or_value(
-    file: Path, tmp_path: Path
+    file: Path, form: str, tmp_path: Path
 ) -> None:
     kind = mapped_configs()[file]
     data = tomllib.loads(file.read_text(encoding="utf-8"))
+    if form == "untruncated":
+        data["learning"] = {"design": "untruncated", "iterations": 2}
+        data = _plain(ExperimentConfig.model_validate(data).model_dump())
+    elif form == "every field":
+        data = _every_field(kind, file)
+    elif form in GOOD:
+        kind, data = _variant(form, GOOD)
+    assert validator(kind).is_valid(data) and loader_accepts(kind, data, tmp_path)
     check = validator(kind)
     disagreements = []
     for path in _leaves(data):
