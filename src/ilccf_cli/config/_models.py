@@ -94,11 +94,14 @@ class Uncertainty(Strict):
     )
 
 
-LimitNumber = Annotated[float, Field(strict=True)]
+# In the schema a limit may be null: JSON has no inf, and editors (taplo) read TOML's inf as null.
+LimitNumber = Annotated[float, Field(strict=True), WithJsonSchema({"type": ["number", "null"]})]
 LimitValue = LimitNumber | list[LimitNumber] | None
 # Positive or inf: checked by LimitsConfig._positive_limit (its message), stated for the schema.
 PositiveLimit = Annotated[
-    float, Field(strict=True), WithJsonSchema({"type": "number", "exclusiveMinimum": 0})
+    float,
+    Field(strict=True),
+    WithJsonSchema({"type": ["number", "null"], "exclusiveMinimum": 0}),
 ]
 PositiveLimitValue = PositiveLimit | list[PositiveLimit] | None
 
