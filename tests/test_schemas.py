@@ -501,3 +501,25 @@ def _subschemas(schema: Any) -> Iterator[Any]:
 def test_no_schema_uses_a_keyword_that_json_schema_does_not_know(kind: str) -> None:
     unknown = {key for sub in _subschemas(committed(kind)) for key in sub} - KEYWORDS
     assert unknown == set()
+
+
+# --- the editor's view: taplo, as Even Better TOML runs it ---------------------------------------
+#: taplo reads TOML's inf, -inf and nan as JSON null, so it cannot tell -inf from inf.
+TAPLO_CANNOT = {"effort limit -inf": "-inf reads as null, which stands for inf"}
+
+
+@pytest.mark.skipif(shutil.which("taplo") is None, reason="taplo (the dev extra) not installed")
+@pytest.mark.parametrize(("name", "good"), [(n, False) for n in BAD] + [(n, True) for n in GOOD])
+def test_taplo_gives_the_loaders_answer_on_each_variant(
+    name: str, good: bool, tmp_path: Path
+) -> None:
+    if name in TAPLO_CANNOT:
+        pytest.skip(TAPLO_CANNOT[name])
+    kind, data = _variant(name, GOOD if good else BAD)
+    file = tmp_path / "variant.toml"
+    schema = ROOT / "schemas" / f"{kind}.schema.json"
+    file.write_text(f"#:schema {schema}\n" + dump_toml(data), encoding="utf-8")
+    result = subprocess.run(
+        ["taplo", "check", file.name], cwd=tmp_path, capture_output=True, text=True
+    )
+    assert (result.returncode == 0) == good, result.stderr
