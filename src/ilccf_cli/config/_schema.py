@@ -75,9 +75,44 @@ def file_schema(kind: str, target: Any, title: str, description: str) -> JsonDic
     title, description : str
         The schema's title and description (shown by editors).
     """
-    body = TypeAdapter(target).json_schema(schema_generator=FileSchemaGenerator)
+    body = _tags_as_conditions(
+        TypeAdapter(target).json_schema(schema_generator=FileSchemaGenerator)
+    )
     head = {"$schema": DIALECT, "$id": schema_id(kind), "title": title, "description": description}
     return {**head, **{k: v for k, v in body.items() if k not in head}}
+
+
+def _tags_as_conditions(schema: Any) -> Any:
+    """Tagged unions (``oneOf`` with a ``discriminator``) as one ``if``/``then`` per tag value.
+
+    The same files pass, but a validator that meets ``iterations = "6"`` in a ``[learning]``
+    table then says so at that key, instead of "not valid under any of the schemas listed in
+    'oneOf'" (every branch fails: the right one on the value, the others on the tag).
+    """
+    if isinstance(schema, list):
+        return [_tags_as_conditions(item) for item in schema]
+    if not isinstance(schema, dict):
+        return schema
+    out = {key: _tags_as_conditions(value) for key, value in schema.items()}
+    tagged = out.pop("discriminator", None)
+    if tagged is None or "oneOf" not in out or "mapping" not in tagged:
+        if tagged is not None:
+            out["discriminator"] = tagged
+        return out
+    del out["oneOf"]
+    tag, mapping = tagged["propertyName"], tagged["mapping"]
+    out.update(
+        {
+            "type": "object",
+            "required": [tag],
+            "properties": {tag: {"enum": list(mapping)}},
+            "allOf": [
+                {"if": {"properties": {tag: {"const": value}}}, "then": {"$ref": ref}}
+                for value, ref in mapping.items()
+            ],
+        }
+    )
+    return out
 
 
 def _max_length(field: FieldInfo) -> int:
