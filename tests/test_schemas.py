@@ -523,3 +523,15 @@ def test_taplo_gives_the_loaders_answer_on_each_variant(
         ["taplo", "check", file.name], cwd=tmp_path, capture_output=True, text=True
     )
     assert (result.returncode == 0) == good, result.stderr
+
+
+def test_filter_order_true_is_refused_naming_the_field_and_the_value(tmp_path: Path) -> None:
+    # Literal[1, 2] took true as 1 (True == 1 in Python); the schema's enum never did.
+    data = base(CASE1)
+    data["measurement"]["filter"]["order"] = True
+    file = tmp_path / "experiment.toml"
+    file.write_text(dump_toml(data), encoding="utf-8")
+    with pytest.raises(
+        InputError, match=r"'measurement\.filter\.order': expected 1 or 2, found True$"
+    ):
+        validate(ExperimentConfig, data, file, file.read_text())

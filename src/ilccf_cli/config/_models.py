@@ -43,9 +43,9 @@ def _true_as_text(value: object) -> object:
 
 
 def _no_bool(value: object) -> object:
-    """Refuse TOML ``true``/``false`` where a number is chosen (``order = true`` is not 1)."""
+    """Refuse TOML ``true``/``false`` for the filter order (``order = true`` is not 1)."""
     if isinstance(value, bool):
-        raise ValueError(f"expected a number, found {value}")
+        raise ValueError("expected 1 or 2")  # the error names what was found
     return value
 
 
