@@ -414,6 +414,8 @@ def _bases() -> Iterator[Any]:
 def test_schema_and_loader_agree_on_every_field_replaced_by_another_type_or_value(
     file: Path, form: str, tmp_path: Path
 ) -> None:
+    """A new field that fails here is usually lax (``"30"`` taken as 30: give it strict=True) or
+    has a validator the schema does not know (say it in the model's json_schema_extra)."""
     kind = mapped_configs()[file]
     data = tomllib.loads(file.read_text(encoding="utf-8"))
     if form == "untruncated":
