@@ -217,6 +217,11 @@ BAD = {
     "negative effort limit": ("robot", ROBOT, _set("limits.effort_nm", [1.0, -2.0])),
     "effort limit -inf": ("robot", ROBOT, _set("limits.effort_nm", -math.inf)),
     "zero normal": ("path", PATH, _set("circle.normal", [0.0, 0.0, 0.0])),
+    "circle and segments": (
+        "path",
+        PATH,
+        _set("segments", [{"kind": "line", "to_mm": [1.0, 0.0, 0.0]}]),
+    ),
     "universes another word": ("regulator", FUZZY, _set("universes", "first")),
     "rho_min as a string": ("regulator", FUZZY, _set("output.rho_min", "0.1")),
     "bad regulator kind": ("regulator", FUZZY, _set("kind", "fuzzy")),
@@ -396,7 +401,11 @@ def _every_field(kind: str, file: Path) -> dict[str, Any]:
     if kind == "regulator":
         return _plain(load_regulator_config(file)[0].model_dump())
     model = {"experiment": ExperimentConfig, "robot": RobotConfig, "path": PathConfig}[kind]
-    return _plain(model.model_validate(data).model_dump())
+    out = _plain(model.model_validate(data).model_dump())
+    orientation = out.get("orientation", {})
+    if "keys" in orientation:  # keys replace tool_axis, whose default the dump writes
+        del orientation["tool_axis"]
+    return out
 
 
 def _bases() -> Iterator[Any]:

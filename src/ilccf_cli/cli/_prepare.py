@@ -90,7 +90,9 @@ def _check_filter(loaded: LoadedExperiment, scenario: Scenario) -> None:
 def _floor_universes(loaded: LoadedExperiment, regulator: Regulator, floor: object) -> Regulator:
     """The regulator with universes ``floor_factor`` times the floor of each component."""
     ref = loaded.config.regulator
-    components = np.asarray(floor, dtype=float)
+    per_component = np.asarray(floor, dtype=float)
+    # The regulator's five inputs: every held joint shares the q6 input (its largest floor).
+    components = np.append(per_component[:4], per_component[4:].max())
     if not np.all(components > 0.0):
         where = loaded.line_of(loaded.file, ("regulator", "universes"))
         raise InputError(

@@ -71,6 +71,36 @@ def resolve(base: Path, name: str) -> Path:
     return candidate if candidate.is_absolute() else Path(os.path.normpath(base.parent / candidate))
 
 
+PACKAGE_SCHEME = "package://"
+
+
+def resolve_urdf(robot_file: Path, name: str) -> Path:
+    """The URDF file a robot TOML names: a path relative to it, or a ``package://`` address.
+
+    ``package://<distribution>/<path>`` is a file inside the installed Python distribution
+    (``importlib.metadata``): first ``cmeel.prefix/share/<distribution>/<path>`` (where cmeel
+    wheels such as example-robot-data install their data), then ``<path>`` under its root.
+    Raises InputError naming the TOML file when the distribution is not installed.
+    """
+    if not name.startswith(PACKAGE_SCHEME):
+        return resolve(robot_file, name)
+    from importlib import metadata
+
+    distribution, _, inside = name[len(PACKAGE_SCHEME) :].partition("/")
+    try:
+        dist = metadata.distribution(distribution)
+    except metadata.PackageNotFoundError:
+        raise InputError(
+            f"{robot_file}: field 'urdf': {name} needs the Python distribution "
+            f"'{distribution}', which is not installed (pip install {distribution})"
+        ) from None
+    for candidate in (f"cmeel.prefix/share/{distribution}/{inside}", inside):
+        located = Path(str(dist.locate_file(candidate)))
+        if located.is_file():
+            return located
+    return Path(str(dist.locate_file(f"cmeel.prefix/share/{distribution}/{inside}")))
+
+
 def _load(
     model: Any,
     file: Path,
@@ -130,7 +160,7 @@ def load_experiment(file: Path, overrides: Sequence[Override] = ()) -> LoadedExp
     path_file = resolve(file, config.path)
     path = _load(PathConfig, path_file, overrides, "path", texts, sources, (file, text))
 
-    urdf_file = resolve(robot_file, robot.urdf)
+    urdf_file = resolve_urdf(robot_file, robot.urdf)
     if not urdf_file.is_file():
         line = locate(robot_text, ("urdf",))
         found = "a directory" if urdf_file.is_dir() else "no such file"
@@ -184,5 +214,7 @@ def check_joint_count(loaded: LoadedExperiment, joints: int) -> None:
         if len(values) != joints:
             raise InputError(
                 f"{loaded.line_of(where, field)}: field '{'.'.join(field)}': expected {joints} "
-                f"entries (one per joint of {loaded.urdf_file.name}), found {len(values)}"
+                f"entries (one per moving joint of {loaded.urdf_file.name}"
+                + (", after locked_joints" if loaded.robot.locked_joints else "")
+                + f"), found {len(values)}"
             )

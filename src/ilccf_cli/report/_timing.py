@@ -15,9 +15,11 @@ At sample k + 1 of an execution the controller measures y(k + 1) and, before sam
 The paper's dSPACE "turnaround time" covers the servo (feedback linearization) and the learning
 together; ``total_with_servo`` is that scope and ``total`` the learning work alone.
 
-Each part is timed alone (one pass, its own timer around each part), ``total`` and
-``total_with_servo`` are timed as one block (separate passes, so the learner's state runs through
-the execution once per pass and every pass does exactly what the controller would). All work
+The parts and the totals are timed in the same pass, from the same clock readings: t0 before
+``eps_J``, t1, t2, t3 between the parts and t4 after ``servo``, so that ``total`` = t3 − t0 and
+``total_with_servo`` = t4 − t0 are exactly the sums of their parts, sample by sample (the cost of
+reading the clock, about 50 ns per reading, is in them). The learner's state runs through the
+execution once per pass, and every pass does exactly what the controller would. All work
 runs on a real execution's measured data: the learner is reset at the start of every pass, as at
 the start of an execution. The garbage collector is paused and OpenBLAS is held to one thread while
 timing (a real-time loop would not let either run mid-sample); what
@@ -79,8 +81,10 @@ class TimingInputs:
     r : (T, m) the execution's command, rad.
     kp, kd : (m,) PD gains.
     Pd, tangent : (T + 1, 3) desired points (m) and unit tangents, or None when the design has
-        no tangential component.
+        no tangential component (Pd is also needed by a curve's local components).
     servo_ticks : servo evaluations per learning sample.
+    s_desired : (T + 1,) desired arc length of a curve's samples, m (foot points), or None.
+    axes : (T + 1, 3) desired tool axis per sample when it varies along the path, or None.
     """
 
     robot: Robot
@@ -96,6 +100,8 @@ class TimingInputs:
     Pd: FloatArray | None = None
     tangent: FloatArray | None = None
     servo_ticks: int = 1
+    s_desired: FloatArray | None = None
+    axes: FloatArray | None = None
 
 
 @dataclass(frozen=True)
@@ -142,16 +148,27 @@ def _sample_work(
     ticks = inp.servo_ticks
     rnea = pin.rnea
 
+    s_desired = inp.s_desired
+    n_held = len(task.held)
+
     def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
         q = y[k + 1]
         kin = robot.kinematics(q)
+        s_k = None if s_desired is None else float(s_desired[k + 1])
+        a_k = None if inp.axes is None else inp.axes[k + 1]
         if tangential:
-            return task.error(kin, q, Pd[k + 1], tangent[k + 1])  # type: ignore[index]
-        return task.error(kin, q)
+            return task.error(kin, q, Pd[k + 1], tangent[k + 1], s_k, axis=a_k)  # type: ignore[index]
+        if task.local:
+            return task.error(kin, q, Pd[k + 1], None, s_k, axis=a_k)  # type: ignore[index]
+        return task.error(kin, q, axis=a_k)
 
     def theta_of(eps: FloatArray) -> FloatArray:
         theta5, _ = regulator.evaluate_one(eps[:5].tolist())
-        return np.array((*theta5, 1.0) if tangential else theta5)
+        extra = [  # every further held joint gets the q6 system (see simulation.held_theta)
+            regulator.evaluate_one([*eps[:4].tolist(), float(eps[4 + h])])[0][4]
+            for h in range(1, n_held)
+        ]
+        return np.array((*theta5, *extra, 1.0) if tangential else (*theta5, *extra))
 
     lag = int(getattr(learner, "lag", 0))
 
@@ -178,8 +195,7 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
     inp : TimingInputs
         Objects and execution data; T = len(inp.r) samples.
     passes : int
-        Timed passes over the execution for each of the three kinds of pass (parts alone,
-        ``total``, ``total_with_servo``).
+        Timed passes over the execution (each times the parts and the totals together).
     warmup : int
         Samples run untimed before the first pass (caches, lazy imports).
 
@@ -194,8 +210,9 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
     clock = time.perf_counter_ns
     out = {name: np.empty((passes, T)) for name in PARTS + TOTALS}
 
-    def parts_pass(p: int) -> None:
+    def timed_pass(p: int) -> None:
         a, b, c, s = out["eps_J"][p], out["regulator"][p], out["learning"][p], out["servo"][p]
+        total, with_servo = out["total"][p], out["total_with_servo"][p]
         for k in range(T):
             t0 = clock()
             eps, J = eps_J(k)
@@ -207,16 +224,7 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
             servo(k)
             t4 = clock()
             a[k], b[k], c[k], s[k] = t1 - t0, t2 - t1, t3 - t2, t4 - t3
-
-    def total_pass(p: int, with_servo: bool) -> None:
-        row = out["total_with_servo" if with_servo else "total"][p]
-        for k in range(T):
-            t0 = clock()
-            eps, J = eps_J(k)
-            learn(k, eps, J, theta_of(eps))
-            if with_servo:
-                servo(k)
-            row[k] = clock() - t0
+            total[k], with_servo[k] = t3 - t0, t4 - t0
 
     enabled = gc.isenabled()
     gc.collect()
@@ -230,11 +238,7 @@ def time_online_work(inp: TimingInputs, passes: int = 3, warmup: int = 64) -> Ti
                 servo(k)
             for p in range(passes):
                 inp.learner.reset()
-                parts_pass(p)
-                inp.learner.reset()
-                total_pass(p, with_servo=False)
-                inp.learner.reset()
-                total_pass(p, with_servo=True)
+                timed_pass(p)
         finish = getattr(inp.learner, "finish", None)
         if finish is not None:  # the last rows of a lagged learner, after the last sample
             tail = finish()
