@@ -21,7 +21,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "_validate",
         "Load an experiment and everything it references, build the path and print a summary.",
     ),
-    "schema": ("_validate", "Print the JSON Schema of the experiment config."),
+    "schema": (
+        "_schema",
+        "Print the JSON Schema (draft 2020-12) of a kind of config file, or write them.",
+    ),
     "learn": (
         "_run",
         "Run online ILCC: a baseline execution and the configured learning iterations.",

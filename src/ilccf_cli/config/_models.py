@@ -19,9 +19,12 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    WithJsonSchema,
     field_validator,
     model_validator,
 )
+
+from ilccf_cli.config._schema import NO_NEWLINE, NONZERO, equal_lengths
 
 #: Largest number of samples T of one execution (100 s at 1 ms); checked before allocating.
 MAX_SAMPLES = 100_000
@@ -38,6 +41,13 @@ class Strict(BaseModel):
 def _true_as_text(value: object) -> object:
     """TOML ``true`` for a choice whose option is named "true" (``velocity = true``)."""
     return "true" if value is True else value
+
+
+def _no_bool(value: object) -> object:
+    """Refuse TOML ``true``/``false`` for the filter order (``order = true`` is not 1)."""
+    if isinstance(value, bool):
+        raise ValueError("expected 1 or 2")  # the error names what was found
+    return value
 
 
 Kp = Annotated[float, Field(strict=True, ge=1e-3, le=1e8)]
@@ -85,8 +95,16 @@ class Uncertainty(Strict):
     )
 
 
-LimitNumber = Annotated[float, Field(strict=True)]
+# In the schema a limit may be null: JSON has no inf, and editors (taplo) read TOML's inf as null.
+LimitNumber = Annotated[float, Field(strict=True), WithJsonSchema({"type": ["number", "null"]})]
 LimitValue = LimitNumber | list[LimitNumber] | None
+# Positive or inf: checked by LimitsConfig._positive_limit (its message), stated for the schema.
+PositiveLimit = Annotated[
+    float,
+    Field(strict=True),
+    WithJsonSchema({"type": ["number", "null"], "exclusiveMinimum": 0}),
+]
+PositiveLimitValue = PositiveLimit | list[PositiveLimit] | None
 
 
 class LimitsConfig(Strict):
@@ -100,10 +118,10 @@ class LimitsConfig(Strict):
 
     lower_rad: LimitValue = Field(default=None, description="Lower joint position limits, rad.")
     upper_rad: LimitValue = Field(default=None, description="Upper joint position limits, rad.")
-    velocity_rad_s: LimitValue = Field(
+    velocity_rad_s: PositiveLimitValue = Field(
         default=None, description="Largest joint speed abs(qdot), rad/s (positive or inf)."
     )
-    effort_nm: LimitValue = Field(
+    effort_nm: PositiveLimitValue = Field(
         default=None,
         description="Largest joint torque abs(tau), N m (positive or inf): the servo saturates "
         "its torque here, as a drive does.",
@@ -137,7 +155,7 @@ class RobotConfig(Strict):
         "<distribution>/), found at load time."
     )
     tool_frame: str = Field(description="Name of the tool frame; its z-axis is the tool axis O.")
-    locked_joints: dict[str, float] = Field(
+    locked_joints: dict[str, Annotated[float, Field(strict=True)]] = Field(
         default_factory=dict,
         description="Joints removed from the model at a fixed value, name -> rad (m for a "
         "prismatic joint), with pinocchio's reduced model: fingers, a mimic joint's leader. "
@@ -168,7 +186,7 @@ class CircleConfig(Strict):
         description="Centre c, mm, each coordinate in [-1e4, 1e4]."
     )
     normal: tuple[Direction, Direction, Direction] = Field(
-        description="Plane normal n (normalised on load)."
+        description="Plane normal n (normalised on load).", json_schema_extra=NONZERO
     )
 
     @field_validator("normal")
@@ -179,18 +197,28 @@ class CircleConfig(Strict):
         return v
 
 
+StrictFloat = Annotated[float, Field(strict=True)]
+Point = tuple[StrictFloat, StrictFloat, StrictFloat]
+
+
 class OrientationKey(Strict):
     """A key tool axis at a fraction of the path's arc length."""
 
-    at: float = Field(ge=0.0, le=1.0, description="Fraction of the arc length, 0 to 1.")
-    tool_axis: tuple[float, float, float] = Field(description="Tool axis there (normalised).")
+    at: float = Field(
+        strict=True, ge=0.0, le=1.0, description="Fraction of the arc length, 0 to 1."
+    )
+    tool_axis: Point = Field(description="Tool axis there (normalised).")
 
 
 class OrientationConfig(Strict):
     """Tool orientation along the path: a fixed tool axis, or key axes interpolated (slerp)."""
 
+    model_config = ConfigDict(json_schema_extra={"not": {"required": ["tool_axis", "keys"]}})
+
     tool_axis: tuple[Direction, Direction, Direction] = Field(
-        default=(0.0, 0.0, -1.0), description="Desired tool axis O_d (normalised on load)."
+        default=(0.0, 0.0, -1.0),
+        description="Desired tool axis O_d (normalised on load).",
+        json_schema_extra=NONZERO,
     )
     q6_rad: Angle = Field(
         default=0.0,
@@ -221,9 +249,6 @@ class OrientationConfig(Strict):
         if sum(x * x for x in v) < 1e-24:
             raise ValueError(f"the tool axis must be a non-zero vector, found {list(v)}")
         return v
-
-
-Point = tuple[float, float, float]
 
 
 class LineSegment(Strict):
@@ -269,7 +294,9 @@ class PolylineSegment(Strict):
         min_length=2, description="Vertices, mm; the first is the start."
     )
     blend_radius_mm: float = Field(
-        ge=0.0, description="Radius of the arc tangent to both lines at each inner corner, mm."
+        strict=True,
+        ge=0.0,
+        description="Radius of the arc tangent to both lines at each inner corner, mm.",
     )
 
 
@@ -315,6 +342,10 @@ class IKConfig(Strict):
 
 class PathConfig(Strict):
     """A path (the paper's circle, or segments) with fixed tool orientation and an S-curve."""
+
+    model_config = ConfigDict(
+        json_schema_extra={"oneOf": [{"required": ["circle"]}, {"required": ["segments"]}]}
+    )
 
     sample_time_s: float = Field(
         strict=True,
@@ -403,8 +434,10 @@ class UntruncatedDesign(LearningBase):
     model: Literal["zoh", "sampled-data"] = Field(
         default="sampled-data", description="Design model of the closed loop."
     )
-    surrogate: bool = Field(default=True, description="Remove the sampling zero (R1).")
-    tangential: bool = Field(default=True, description="Add the tangential component (R2).")
+    surrogate: bool = Field(strict=True, default=True, description="Remove the sampling zero (R1).")
+    tangential: bool = Field(
+        strict=True, default=True, description="Add the tangential component (R2)."
+    )
 
 
 class FilteredDesign(LearningBase):
@@ -419,11 +452,12 @@ class FilteredDesign(LearningBase):
     """
 
     design: Literal["filtered"] = Field(description="Design name.")
-    n_e: int = Field(default=30, ge=1, description="Gains kept per row, N_e.")
+    n_e: int = Field(strict=True, default=30, ge=1, description="Gains kept per row, N_e.")
     model: Literal["zoh", "sampled-data"] = Field(
         default="sampled-data", description="Loop whose sampling zero the surrogate removes."
     )
     filter_taps: int = Field(
+        strict=True,
         default=50,
         ge=1,
         le=1000,
@@ -433,6 +467,7 @@ class FilteredDesign(LearningBase):
         "learning measurement has no filter.",
     )
     theta_half_width: int = Field(
+        strict=True,
         default=25,
         ge=0,
         description="Half-width h (samples) of the zero-phase Hann window that smooths Theta "
@@ -440,6 +475,7 @@ class FilteredDesign(LearningBase):
         "filter_taps - 1 unless the filter is off; 0 leaves Theta alone.",
     )
     start_samples: int | None = Field(
+        strict=True,
         default=None,
         ge=0,
         description="Samples at the start where an error within half an encoder count (through "
@@ -448,6 +484,7 @@ class FilteredDesign(LearningBase):
         "by one encoder count. No effect without quantization in the learning measurement.",
     )
     dead_zone: float = Field(
+        strict=True,
         default=1.0,
         ge=0.0,
         description="Dead zone on the local RMS amplitude of each contour component of the "
@@ -457,6 +494,7 @@ class FilteredDesign(LearningBase):
     )
 
     dead_zone_half_width: int = Field(
+        strict=True,
         default=25,
         ge=0,
         le=500,
@@ -595,6 +633,7 @@ class FuzzyRegulatorRef(Strict):
         "the measurement floor of each component (RMS of eps_i of the measured desired path).",
     )
     floor_factor: float = Field(
+        strict=True,
         default=10.0,
         gt=0.0,
         description="For universes = floor: universe of each component as a multiple of its "
@@ -622,6 +661,8 @@ Stage = Literal["noise", "quantization", "filter"]
 
 class NoiseConfig(Strict):
     """Measurement noise w(t) on every joint (SPEC section 5)."""
+
+    model_config = ConfigDict(json_schema_extra=equal_lengths("frequencies_hz", "amplitudes_rad"))
 
     frequencies_hz: list[Annotated[float, Field(strict=True, gt=0.0, le=1e6)]] = Field(
         default=[55.0, 65.0],
@@ -676,7 +717,9 @@ class FilterConfig(Strict):
         le=1e6,
         description="Cutoff frequency, Hz (below Nyquist).",
     )
-    order: Literal[1, 2] = Field(default=2, description="Filter order, 1 or 2.")
+    order: Annotated[Literal[1, 2], BeforeValidator(_no_bool)] = Field(
+        default=2, description="Filter order, 1 or 2."
+    )
 
 
 class MeasurementConfig(Strict):
@@ -690,7 +733,11 @@ class MeasurementConfig(Strict):
     servo: list[Stage] = Field(
         default=[], description="Stages applied to the servo's position feedback."
     )
-    velocity: Annotated[Literal["true", "difference"], BeforeValidator(_true_as_text)] = Field(
+    velocity: Annotated[
+        Literal["true", "difference"],
+        BeforeValidator(_true_as_text),
+        WithJsonSchema({"enum": ["true", "difference", True]}),
+    ] = Field(
         default="true",
         description="Servo velocity feedback: the true velocity, or the backward difference of the "
         "servo's position feedback over one tick.",
@@ -760,6 +807,7 @@ class ExperimentConfig(Strict):
     name: str = Field(
         pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$",
         description="Name of the run (default output runs/<name>.h5): letters, digits, _ . -",
+        json_schema_extra=NO_NEWLINE,
     )
     description: str = Field(default="", description="What the experiment shows.")
     robot: str = Field(description="Robot TOML, relative to this file.")
