@@ -16,43 +16,73 @@ from typing import Annotated, Any
 import typer
 
 from ilccf_cli.cli._app import app, console, handle_errors
-from ilccf_cli.config._fuzzy import RegulatorConfig
-from ilccf_cli.config._models import ExperimentConfig, PathConfig, RobotConfig
 from ilccf_cli.config._schema import file_schema
 from ilccf_cli.errors import InputError
-from ilccf_cli.sweep._spec import sweep_schema
 
-SCHEMAS: dict[str, Callable[[], dict[str, Any]]] = {
-    "experiment": lambda: file_schema(
+
+def _experiment() -> dict[str, Any]:
+    from ilccf_cli.config._models import ExperimentConfig
+
+    return file_schema(
         "experiment",
         ExperimentConfig,
         "ilccf experiment",
         "An experiment (configs/experiments/*.toml): robot, path, learning design, regulator, "
         "measurement, analysis and guard.",
-    ),
-    "robot": lambda: file_schema(
+    )
+
+
+def _robot() -> dict[str, Any]:
+    from ilccf_cli.config._models import RobotConfig
+
+    return file_schema(
         "robot",
         RobotConfig,
         "ilccf robot",
         "A robot (configs/robots/*.toml): URDF, tool frame, PD gains, servo, joint limits and "
         "model uncertainty.",
-    ),
-    "path": lambda: file_schema(
+    )
+
+
+def _path() -> dict[str, Any]:
+    from ilccf_cli.config._models import PathConfig
+
+    return file_schema(
         "path",
         PathConfig,
         "ilccf path",
         "A path (configs/paths/*.toml): sample time, circle, tool orientation, feedrate and IK "
         "seed.",
-    ),
-    "regulator": lambda: file_schema(
+    )
+
+
+def _regulator() -> dict[str, Any]:
+    from ilccf_cli.config._fuzzy import RegulatorConfig
+
+    return file_schema(
         "regulator",
         RegulatorConfig,
         "ilccf regulator",
         "A regulator (configs/fuzzy/*.toml): fixed, fuzzy-independent (Mamdani) or "
         "fuzzy-unified (Sugeno), with its universes, output range, operators and rule-table "
         "files.",
-    ),
-    "sweep": sweep_schema,
+    )
+
+
+def _sweep() -> dict[str, Any]:
+    from ilccf_cli.sweep._spec import sweep_schema  # the sweep package loads its engine
+
+    return sweep_schema()
+
+
+# Each kind's models are imported when its schema is made: `ilccf schema` starts without the
+# numerical core (the sweep package, the fuzzy engine).
+SCHEMAS: dict[str, Callable[[], dict[str, Any]]] = {
+    "experiment": _experiment,
+    "robot": _robot,
+    "path": _path,
+    "regulator": _regulator,
+    "sweep": _sweep,
 }
 """The schema of each kind of file, by kind."""
 

@@ -537,9 +537,8 @@ class JointILCDesign(LearningBase):
         description="Phase lead delta of L, samples (e.g. the group delay of the learning "
         "measurement's low-pass filter).",
     )
-    q_cutoff_hz: float | None = Field(
+    q_cutoff_hz: Annotated[float, Field(strict=True, gt=0.0, le=1e6)] | None = Field(
         default=20.0,
-        gt=0.0,
         description="Cutoff of the forward pass of the zero-phase Q (Hz, below Nyquist); the "
         "forward-backward filter has |Q| = 0.5 there; None: Q = 1.",
     )
@@ -572,8 +571,10 @@ class NormOptimalDesign(LearningBase):
         description="The error minimised: 'contour' (the six components eps_1..eps_5, eps_t "
         "through J(k) at the measured path, e = -eps) or 'joint' (e = q_d - y).",
     )
-    w_e: list[float] | None = Field(
+    w_e: list[Annotated[float, Field(strict=True, gt=0.0, le=1e300)]] | None = Field(
         default=None,
+        min_length=6,
+        max_length=6,
         description="Error weight per component (6 values, all > 0); default: joint 1 per rad, "
         "contour components scaled to rad equivalents (1/(2R)^2 on eps_1 in m^2, 1/L^2 on the "
         "m-valued eps_2 and eps_t with L = 1 m, 1 on the rest).",
@@ -582,6 +583,7 @@ class NormOptimalDesign(LearningBase):
         strict=True,
         default=1e-2,
         ge=0.0,
+        le=1e300,
         description="W_delta = w_delta I, rad^-2 relative to w_e: the price of a change of command "
         "(0: the exact inverse of the model, in one step).",
     )
@@ -589,6 +591,7 @@ class NormOptimalDesign(LearningBase):
         default="sampled-data", description="Design model of the closed loop (no surrogate)."
     )
     include_filter: bool = Field(
+        strict=True,
         default=True,
         description="Put the learning measurement's low-pass filter in G (the model of what the "
         "learning sees); no effect without a filter.",
