@@ -149,8 +149,10 @@ def test_joint_ilc_settings_are_validated():
         JointILCDesign(design="joint-ilc", law="lead", lead=0)
     with pytest.raises(ValidationError, match="gamma"):
         JointILCDesign(design="joint-ilc", gamma=0.0)
-    with pytest.raises(ValidationError, match="w_e must be 6 finite values"):
+    with pytest.raises(ValidationError, match="at least 6 items"):
         NormOptimalDesign(design="norm-optimal", w_e=[1.0, 2.0])
+    with pytest.raises(ValidationError, match="greater than 0"):
+        NormOptimalDesign(design="norm-optimal", w_e=[1.0, 2.0, 3.0, 4.0, 5.0, 0.0])
     with pytest.raises(ValidationError, match="output"):
         NormOptimalDesign(design="norm-optimal", output="cartesian")
     with pytest.raises(ValidationError, match="w_delta"):
