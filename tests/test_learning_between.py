@@ -157,3 +157,20 @@ def test_joint_ilc_settings_are_validated():
         NormOptimalDesign(design="norm-optimal", output="cartesian")
     with pytest.raises(ValidationError, match="w_delta"):
         NormOptimalDesign(design="norm-optimal", w_delta=-1.0)
+
+
+def test_norm_optimal_default_weights_follow_the_contour_and_the_held_joints():
+    # On a curve there is no sphere component: every weight is 1 (the offsets are in m); on the
+    # circle the sphere's m² is scaled by 1/(2R)². One weight per component, eps_t included.
+    from ilccf_cli.config import load_experiment
+    from ilccf_cli.simulation import build_scenario
+    from ilccf_cli.simulation._between import contour_weights
+
+    from .conftest import CONFIGS
+
+    square = build_scenario(
+        load_experiment(CONFIGS / "experiments/square_r5_case1_fixed_rho025.toml")
+    )
+    np.testing.assert_array_equal(contour_weights(square), np.ones(6))
+    circle = build_scenario(load_experiment(CONFIGS / "experiments/case1_fixed_rho025.toml"))
+    np.testing.assert_allclose(contour_weights(circle), [1 / 0.04**2, 1, 1, 1, 1, 1])

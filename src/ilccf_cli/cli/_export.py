@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable
 from enum import StrEnum
@@ -107,9 +108,9 @@ def export(
         for table in tables:
             file = folder / f"execution_{table.index}.{format.value}"
             if format is Format.csv:
-                _atomic(file, lambda part, t=table: _write_csv(part, t))
+                _atomic(file, functools.partial(_write_csv, table=table))
             else:
-                _atomic(file, lambda part, t=table: _write_parquet(part, t, stored.name))
+                _atomic(file, functools.partial(_write_parquet, table=table, run=stored.name))
             written.append(file)
     columns = len(tables[0].columns) if tables else 0
     console.print(

@@ -72,7 +72,7 @@ def _log_ticks(ax: Any) -> None:
 
     ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
     ax.yaxis.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False))
-    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=np.arange(1.0, 10.0)))
+    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=tuple(float(s) for s in range(1, 10))))
 
 
 def _figure(width: float, height: float) -> Any:
@@ -519,7 +519,7 @@ def profiles_figure(out: Path, name: str, run: RunData, summary: RunSummary) -> 
             ax.plot(t, _positive(getattr(e, attr)), lw=0.9, color=colour, label=label)
         true_attr = attr.replace("_mm", "_true_mm").replace("_rad", "_true_rad")
         true_signal = getattr(by_index[best_index], true_attr) if best_index is not None else None
-        if true_signal is not None:
+        if true_signal is not None and best_index is not None:
             ax.plot(
                 t,
                 _positive(true_signal),

@@ -43,13 +43,17 @@ def joint_ilc_design(
 
 
 def contour_weights(scenario: Scenario) -> FloatArray:
-    """Default error weights (6,) of the contour components in rad-equivalent units.
+    """Default error weights (4 + held + 1,) of the contour components, rad-equivalent units.
 
-    ε1 = |P − c|² − R² ≈ 2R δ (m²) is scaled by 1/(2R)²; ε2 and ε_t (m) by 1/(1 m)²: a joint
-    error of 1 rad moves the tool about 1 m on this arm; ε3, ε4 (unitless) and ε5 (rad) by 1.
+    On a circle ε1 = |P − c|² − R² ≈ 2R δ (m²) is scaled by 1/(2R)²; the offsets in m (ε2, a
+    curve's normal and binormal offsets, ε_t) by 1/(1 m)²: a joint error of 1 rad moves the tool
+    about 1 m on this arm; ε3, ε4 (unitless) and the held joints (rad) by 1.
     """
-    radius = float(scenario.path.task.circle.radius)
-    return np.array([1.0 / (2.0 * radius) ** 2, 1.0, 1.0, 1.0, 1.0, 1.0])
+    task = scenario.path.task
+    weights = np.ones(4 + len(task.held) + 1)
+    if task.circle is not None:
+        weights[0] = 1.0 / (2.0 * float(task.circle.radius)) ** 2
+    return weights
 
 
 def norm_optimal_design(

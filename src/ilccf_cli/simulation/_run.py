@@ -82,11 +82,6 @@ class Design:
         """True for a design that updates between executions (joint-ilc, norm-optimal)."""
         return isinstance(self.learner, JointILC | NormOptimal)
 
-    @property
-    def components(self) -> int:
-        """Number of error components p (m - 1, or m with the tangential one)."""
-        return self.learner.n_components
-
 
 def make_design(
     learning: LearningDesign,
