@@ -78,6 +78,11 @@ class Design:
     learner: TruncatedLearner | StateSpaceLearner | FilteredLearner | JointILC | NormOptimal
 
     @property
+    def components(self) -> int:
+        """Contour components p the design is built for: m − 1 (H⁺), or m with ε_t (H square)."""
+        return self.loop.n_joints - 1 + (1 if self.tangential else 0)
+
+    @property
     def between(self) -> bool:
         """True for a design that updates between executions (joint-ilc, norm-optimal)."""
         return isinstance(self.learner, JointILC | NormOptimal)
