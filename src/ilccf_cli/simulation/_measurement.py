@@ -14,6 +14,13 @@ The encoder is read once per servo tick: noise and quantization of that reading 
 signal they reach. The learning measurement is the reading at the learning instants (one every
 ``servo_ticks`` ticks). The servo's velocity feedback is either the true velocity or the backward
 difference of its own position feedback over one tick.
+
+The learning measurement y(k) depends on the true q(k) alone (the noise is drawn at ``reset``, and
+the learning filter has its own state), so :meth:`Measurement.positions` computes a whole
+execution's y after the plant pass: noise and quantization as array operations over all samples
+(elementwise, so the same bits as one sample at a time) and the filter's recursion sample by
+sample, in the order and with the operations of :meth:`LowPass.__call__`. The servo reading feeds
+the control law and stays in the loop (:meth:`Measurement.servo`).
 """
 
 from __future__ import annotations
@@ -30,7 +37,12 @@ FloatArray = NDArray[np.float64]
 
 
 class Measurement(Protocol):
-    """What the sensors report. ``reset`` is called at the start of every execution."""
+    """What the sensors report. ``reset`` is called at the start of every execution.
+
+    ``servo_exact`` is True when the servo sees the true state (a plant may then skip ``servo``).
+    """
+
+    servo_exact: bool
 
     def reset(self, q0: FloatArray, v0: FloatArray, samples: int) -> None:
         """Start an execution of ``samples`` learning samples from the state (q0, v0)."""
@@ -40,13 +52,25 @@ class Measurement(Protocol):
         """Measured joint positions y(k) (m,) for learning at sample k of the execution."""
         ...
 
+    def positions(self, q: FloatArray) -> FloatArray:
+        """Measured joint positions (T + 1, m) of a whole execution from its true q (T + 1, m).
+
+        The same as ``position(k, q[k])`` for k = 0..T in order, after ``reset``.
+        """
+        ...
+
     def servo(self, n: int, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Joint positions and velocities the servo feeds back at tick n of the execution."""
+        """Joint positions and velocities the servo feeds back at tick n of the execution.
+
+        The caller may overwrite q and v after the call: keep copies, not references.
+        """
         ...
 
 
 class IdealMeasurement:
     """Perfect sensors: y = q, and the servo sees the true state."""
+
+    servo_exact = True
 
     def reset(self, q0: FloatArray, v0: FloatArray, samples: int) -> None:
         """Nothing to reset."""
@@ -54,6 +78,10 @@ class IdealMeasurement:
     def position(self, k: int, q: FloatArray) -> FloatArray:
         """Return q unchanged."""
         return q
+
+    def positions(self, q: FloatArray) -> FloatArray:
+        """Return a copy of q (T + 1, m)."""
+        return np.array(q, dtype=float)
 
     def servo(self, n: int, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return the true state."""
@@ -124,6 +152,30 @@ class LowPass:
         z[-1] = b[-1] * x - a[-1] * y
         return y
 
+    def filter(self, x: FloatArray) -> FloatArray:
+        """Filter the samples x (N, m) in order: the same bits as ``[self(xk) for xk in x]``.
+
+        The products b_i x are formed for all samples at once (elementwise, so the same values);
+        the recursion runs sample by sample with the additions in the order of ``__call__``, into
+        preallocated rows. The state is left as after the last sample.
+        """
+        n = len(self.z)
+        bx = [bi * x for bi in self.b]  # bx[i][k] = b_i x(k)
+        a = [np.full(x.shape[1], ai) for ai in self.a]
+        y = np.empty_like(bx[0])
+        z = self.z
+        ay = np.empty(x.shape[1])
+        add, subtract, multiply = np.add, np.subtract, np.multiply
+        for k, yk in enumerate(y):
+            add(bx[0][k], z[0], out=yk)  # y = b0 x + z0
+            for i in range(n - 1):  # z_i = (b_{i+1} x + z_{i+1}) - a_{i+1} y
+                multiply(a[i + 1], yk, out=ay)
+                add(bx[i + 1][k], z[i + 1], out=z[i])
+                subtract(z[i], ay, out=z[i])
+            multiply(a[n], yk, out=ay)  # z_last = b_n x - a_n y
+            subtract(bx[n][k], ay, out=z[n - 1])
+        return y
+
 
 class StagedMeasurement:
     """Noise, quantization and low-pass filtering on the learning and servo signals.
@@ -171,6 +223,22 @@ class StagedMeasurement:
         )
         self.w = np.zeros((1, m))
         self.prev = np.zeros(m)
+        # What reaches each signal, resolved once (servo is called every servo tick).
+        self._learn_noise = noise is not None and "noise" in learning
+        self._learn_quantum = quantum_rad if "quantization" in learning else None
+        self._servo_noise = noise is not None and "noise" in servo
+        # The step as an array: x / step and step * x then take the array-array loops (the same
+        # values as with the float, a little faster).
+        self._servo_quantum = (
+            np.full(m, quantum_rad) if quantum_rad is not None and "quantization" in servo else None
+        )
+        self._difference = velocity == "difference"
+        self.servo_exact = not (
+            self._servo_noise
+            or self._servo_quantum is not None
+            or self.servo_filter is not None
+            or self._difference
+        )
 
     def reset(self, q0: FloatArray, v0: FloatArray, samples: int) -> None:
         """Draw this execution's noise and set the filters to steady state at q0."""
@@ -199,7 +267,7 @@ class StagedMeasurement:
         if self.noise is not None and "noise" in stages:
             x = x + self.w[n]
         if self.quantum is not None and "quantization" in stages:
-            x = self.quantum * np.round(x / self.quantum)
+            x = self.quantum * np.rint(x / self.quantum)  # np.round(x) with 0 decimals is rint
         return x
 
     def position(self, k: int, q: FloatArray) -> FloatArray:
@@ -209,14 +277,32 @@ class StagedMeasurement:
             y = self.learn_filter(y)
         return y
 
+    def positions(self, q: FloatArray) -> FloatArray:
+        """The learning measurement y (T + 1, m) of an execution from its true q (T + 1, m).
+
+        The same bits as ``position(k, q[k])`` for k = 0..T in order (see the module docstring).
+        """
+        x = np.asarray(q, dtype=float)
+        if self._learn_noise:
+            x = x + self.w[: len(x) * self.ticks : self.ticks]  # the reading at tick k * ticks
+        if self._learn_quantum is not None:
+            x = self._learn_quantum * np.rint(x / self._learn_quantum)
+        if self.learn_filter is not None:
+            return self.learn_filter.filter(x)
+        return x.copy() if x is q else x
+
     def servo(self, n: int, q: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The servo's position and velocity feedback at tick n."""
-        x = self._reading(n, q, self.servo_stages)
+        x = q
+        if self._servo_noise:
+            x = x + self.w[n]
+        if self._servo_quantum is not None:
+            x = self._servo_quantum * np.rint(x / self._servo_quantum)
         if self.servo_filter is not None:
             x = self.servo_filter(x)
-        if self.velocity == "difference":
+        if self._difference:
             v = (x - self.prev) / self.tick
-        self.prev = x
+            self.prev = x.copy() if x is q else x  # the caller may overwrite q
         return x, v
 
 

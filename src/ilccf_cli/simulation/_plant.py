@@ -9,6 +9,23 @@ which pinocchio's ``integrate`` is q + h v for every joint kind, continuous join
 :mod:`ilccf_cli.robot._model`); pinocchio receives ``Robot.configuration(q)`` (q itself on an arm
 without continuous joints). The learning command r(k) is held over the
 learning sample, which spans ``servo_ticks`` servo ticks.
+
+:meth:`Plant.run_reference` is that loop as written above; :meth:`Plant.run` computes the same
+signals, bit for bit, with less Python per tick (the tick is about 9 us of pinocchio and, in the
+reference, as much again of numpy calls on 6-vectors, each costing a quarter of a microsecond
+whatever its size):
+
+- the state (q, v) is one (2, m) array, and each RK4 stage's derivative (v_i, a_i) is a row pair
+  of a (3, m) block [q_i, v_i, a_i], so that q_i + c v_i and v_i + c a_i are one operation on
+  both; the same elementwise operations in the same order (RK4's sums stay
+  ((d1 + 2 d2) + 2 d3) + d4 for both), so the same bits;
+- no temporaries: every result goes into a preallocated array (``out=``), the step sizes are
+  arrays, and pinocchio gets contiguous float64 rows it reads without conversion;
+- ``Robot.configuration`` is called only for an arm with a continuous joint, and the
+  measurement's ``servo`` only when it changes the state the servo sees;
+- the learning measurement y(k) depends on q(k) alone, so it is computed for the whole
+  execution after the pass (:meth:`Measurement.positions`); the servo reading, which feeds the
+  control law, stays in the loop.
 """
 
 from __future__ import annotations
@@ -88,6 +105,8 @@ class Plant:
     ) -> PlantResponse:
         """Run one execution of len(r) samples from the state (q0, v0).
 
+        The signals of :meth:`run_reference`, bit for bit (see the module docstring).
+
         Parameters
         ----------
         r : ndarray, shape (T, m)
@@ -109,7 +128,115 @@ class Plant:
         T, m = r.shape
         model_t = self.true_robot.model
         model_n, data_n = self.nominal_robot.model, self.nominal_robot.data
-        lower, upper = self.true_robot.lower, self.true_robot.upper
+        kp, kd = self.kp, self.kd
+        effort = np.array(self.true_robot.limits.effort, dtype=float)
+        minus_effort = -effort
+        h = self.ts / (self.servo_ticks * self.substeps)
+        ticks, substeps = self.servo_ticks, self.substeps
+        # Pinocchio's configuration of q, or None where it is q itself (no continuous joint).
+        conf_t = self.true_robot.configuration if self.true_robot.continuous else None
+        conf_n = self.nominal_robot.configuration if self.nominal_robot.continuous else None
+        servo = None if measurement.servo_exact else measurement.servo
+        # Z[i] = [q_i, v_i, a_i] of RK4 stage i: its state X_i = Z[i, :2] and its derivative
+        # D_i = Z[i, 1:] = (v_i, a_i). Stage 1's state is the state X = (q, v) itself.
+        Z = np.zeros((4, 3, m))
+        X = Z[0, :2]
+        q, v = Z[0, 0], Z[0, 1]
+        q[:], v[:] = q0, v0
+        (q1, v1, a1), (q2, v2, a2), (q3, v3, a3), (q4, v4, a4) = Z
+        X2, X3, X4 = Z[1, :2], Z[2, :2], Z[3, :2]
+        D1, D2, D3, D4 = Z[:, 1:]
+        half, step, sixth, two = (np.full((2, m), c) for c in (0.5 * h, h, h / 6.0, 2.0))
+        hD, S, twoD = np.empty((2, m)), np.empty((2, m)), np.empty((2, m))
+        e, kdv, tau_tick = np.empty(m), np.empty(m), np.empty(m)
+        # History of the state, (T + 1, 2, m): one copy per sample.
+        H = np.empty((T + 1, 2, m))
+        H[0] = X
+        tau_log = np.empty((T, m))
+        demand = np.empty((T, m))
+        aba, rnea = pin.aba, pin.rnea
+        add, subtract, multiply = np.add, np.subtract, np.multiply
+        minimum, maximum = np.minimum, np.maximum
+        d1, d2, d3, d4 = (model_t.createData() for _ in range(4))  # one per stage, as the reference
+        for k in range(T):
+            rk = r[k]
+            for n in range(ticks):
+                qm, vm = (q, v) if servo is None else servo(k * ticks + n, q, v)
+                # u = Kp (r - q) - Kd qdot, then tau_d = RNEA(nominal, q, qdot, u).
+                subtract(rk, qm, out=e)
+                multiply(kp, e, out=e)
+                multiply(kd, vm, out=kdv)
+                subtract(e, kdv, out=e)
+                tau_d = rnea(model_n, data_n, qm if conf_n is None else conf_n(qm), vm, e)
+                if n == 0:
+                    tau = tau_log[k]
+                    demand[k] = tau_d
+                else:
+                    tau = tau_tick
+                    larger = np.abs(tau_d) > np.abs(demand[k])
+                    demand[k, larger] = tau_d[larger]
+                maximum(tau_d, minus_effort, out=tau)  # the drive saturates
+                minimum(tau, effort, out=tau)
+                for _ in range(substeps):
+                    a1[:] = aba(model_t, d1, q1 if conf_t is None else conf_t(q1), v1, tau)
+                    multiply(half, D1, out=hD)
+                    add(X, hD, out=X2)  # q2 = q + h/2 v, v2 = v + h/2 a1
+                    a2[:] = aba(model_t, d2, q2 if conf_t is None else conf_t(q2), v2, tau)
+                    multiply(half, D2, out=hD)
+                    add(X, hD, out=X3)  # q3 = q + h/2 v2, v3 = v + h/2 a2
+                    a3[:] = aba(model_t, d3, q3 if conf_t is None else conf_t(q3), v3, tau)
+                    multiply(step, D3, out=hD)
+                    add(X, hD, out=X4)  # q4 = q + h v3, v4 = v + h a3
+                    a4[:] = aba(model_t, d4, q4 if conf_t is None else conf_t(q4), v4, tau)
+                    # X + h/6 (((D1 + 2 D2) + 2 D3) + D4), the reference's order of additions.
+                    multiply(two, D2, out=twoD)
+                    add(D1, twoD, out=S)
+                    multiply(two, D3, out=twoD)
+                    add(S, twoD, out=S)
+                    add(S, D4, out=S)
+                    multiply(sixth, S, out=S)
+                    add(X, S, out=X)
+            H[k + 1] = X
+            if on_sample is not None and (k + 1) % 64 == 0:
+                on_sample(k + 1)
+        Q, V = np.ascontiguousarray(H[:, 0]), np.ascontiguousarray(H[:, 1])
+        self._check(Q, V)
+        return PlantResponse(Q, V, measurement.positions(Q), tau_log, demand)
+
+    def run_reference(
+        self,
+        r: FloatArray,
+        q0: FloatArray,
+        v0: FloatArray,
+        measurement: Measurement,
+        on_sample: Callable[[int], None] | None = None,
+    ) -> PlantResponse:
+        """The readable reference of :meth:`run`: the same signals, bit for bit, more slowly.
+
+        Called like :meth:`run` (the measurement reset by the caller); it reads the learning
+        measurement sample by sample (``measurement.position``) inside the loop.
+
+        Parameters
+        ----------
+        r : ndarray, shape (T, m)
+            Commands, rad.
+        q0 : ndarray, shape (m,)
+            Initial joint positions, rad.
+        v0 : ndarray, shape (m,)
+            Initial joint velocities, rad/s.
+        measurement : Measurement
+            The measurement stage (reset by the caller for this execution).
+        on_sample : callable, optional
+            Called with k every 64 samples (progress display).
+
+        Raises
+        ------
+        DivergenceError
+            A joint state that is not finite or a joint outside its limits, naming the sample.
+        """
+        T, m = r.shape
+        model_t = self.true_robot.model
+        model_n, data_n = self.nominal_robot.model, self.nominal_robot.data
         kp, kd = self.kp, self.kd
         h = self.ts / (self.servo_ticks * self.substeps)
         q = np.array(q0, dtype=float)
@@ -126,8 +253,8 @@ class Plant:
         aba, rnea, minimum, maximum = pin.aba, pin.rnea, np.minimum, np.maximum
         conf_t = self.true_robot.configuration  # q itself unless a joint is continuous
         conf_n = self.nominal_robot.configuration
-        # One pinocchio Data per RK4 stage: aba returns a view of its Data's ddq, which then
-        # stays valid without a copy until that stage's Data is used again.
+        # One pinocchio Data per RK4 stage (pinocchio 4 returns ddq as a new array, so one Data
+        # would do; four keep the stages apart whatever a later version returns).
         d1, d2, d3, d4 = (model_t.createData() for _ in range(4))
         half, sixth = 0.5 * h, h / 6.0
         ticks, substeps = self.servo_ticks, self.substeps
@@ -157,6 +284,13 @@ class Plant:
             Y[k + 1] = measurement.position(k + 1, q)
             if on_sample is not None and (k + 1) % 64 == 0:
                 on_sample(k + 1)
+        self._check(Q, V)
+        return PlantResponse(Q, V, Y, tau_log, demand)
+
+    def _check(self, Q: FloatArray, V: FloatArray) -> None:
+        """Raise DivergenceError for the first sample past a joint limit or not finite."""
+        T = len(Q) - 1
+        lower, upper = self.true_robot.lower, self.true_robot.upper
         # Checked once per execution: a state past a limit or not finite only makes the rest of
         # the execution meaningless, and the first offending sample is reported either way.
         # Report whichever happened first: a joint past its limit or a state that is not finite.
@@ -172,4 +306,3 @@ class Plant:
             )
         if k_bad <= T:
             raise DivergenceError(f"the joint state is not finite at sample {k_bad}")
-        return PlantResponse(Q, V, Y, tau_log, demand)
