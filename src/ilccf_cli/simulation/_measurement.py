@@ -156,25 +156,53 @@ class LowPass:
         """Filter the samples x (N, m) in order: the same bits as ``[self(xk) for xk in x]``.
 
         The products b_i x are formed for all samples at once (elementwise, so the same values);
-        the recursion runs sample by sample with the additions in the order of ``__call__``, into
-        preallocated rows. The state is left as after the last sample.
+        the recursion runs joint by joint on Python floats (IEEE doubles, one rounding per
+        operation, as numpy's), with the operations of ``__call__`` in its order: about a
+        sixth of the time of one call per sample. The state is left as after the last sample.
         """
-        n = len(self.z)
-        bx = [bi * x for bi in self.b]  # bx[i][k] = b_i x(k)
-        a = [np.full(x.shape[1], ai) for ai in self.a]
-        y = np.empty_like(bx[0])
+        a = [float(ai) for ai in self.a]
+        bx = [(bi * x).T.tolist() for bi in self.b]  # bx[i][j][k] = b_i x_j(k)
         z = self.z
-        ay = np.empty(x.shape[1])
-        add, subtract, multiply = np.add, np.subtract, np.multiply
-        for k, yk in enumerate(y):
-            add(bx[0][k], z[0], out=yk)  # y = b0 x + z0
-            for i in range(n - 1):  # z_i = (b_{i+1} x + z_{i+1}) - a_{i+1} y
-                multiply(a[i + 1], yk, out=ay)
-                add(bx[i + 1][k], z[i + 1], out=z[i])
-                subtract(z[i], ay, out=z[i])
-            multiply(a[n], yk, out=ay)  # z_last = b_n x - a_n y
-            subtract(bx[n][k], ay, out=z[n - 1])
-        return y
+        y = np.empty((x.shape[1], len(x)))
+        for j in range(x.shape[1]):
+            if len(z) == 1:
+                y[j], z[0, j] = _first_order(bx[0][j], bx[1][j], a[1], float(z[0, j]))
+            else:
+                y[j], z[0, j], z[1, j] = _second_order(
+                    bx[0][j], bx[1][j], bx[2][j], a[1], a[2], float(z[0, j]), float(z[1, j])
+                )
+        return np.ascontiguousarray(y.T)
+
+
+def _first_order(
+    b0x: list[float], b1x: list[float], a1: float, z0: float
+) -> tuple[list[float], float]:
+    """Direct form II transposed of order 1 over one joint's samples: outputs and final state."""
+    out = []
+    for u0, u1 in zip(b0x, b1x, strict=True):
+        y = u0 + z0
+        z0 = u1 - a1 * y
+        out.append(y)
+    return out, z0
+
+
+def _second_order(
+    b0x: list[float],
+    b1x: list[float],
+    b2x: list[float],
+    a1: float,
+    a2: float,
+    z0: float,
+    z1: float,
+) -> tuple[list[float], float, float]:
+    """Direct form II transposed of order 2 over one joint's samples: outputs and final state."""
+    out = []
+    for u0, u1, u2 in zip(b0x, b1x, b2x, strict=True):
+        y = u0 + z0
+        z0 = u1 + z1 - a1 * y
+        z1 = u2 - a2 * y
+        out.append(y)
+    return out, z0, z1
 
 
 class StagedMeasurement:
