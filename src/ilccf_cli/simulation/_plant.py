@@ -11,21 +11,24 @@ without continuous joints). The learning command r(k) is held over the
 learning sample, which spans ``servo_ticks`` servo ticks.
 
 :meth:`Plant.run_reference` is that loop as written above; :meth:`Plant.run` computes the same
-signals, bit for bit, with less Python per tick (the tick is about 9 us of pinocchio and, in the
-reference, as much again of numpy calls on 6-vectors, each costing a quarter of a microsecond
-whatever its size):
+signals, bit for bit, with less Python around the pinocchio calls. On Case 1 a tick is about 9 us
+of pinocchio (4 ABA, 1 RNEA); the reference adds about 13 us of numpy calls on 6-vectors, each a
+quarter of a microsecond whatever its size, the fast loop about 8 (``benchmarks/bench_plant.py``):
 
-- the state (q, v) is one (2, m) array, and each RK4 stage's derivative (v_i, a_i) is a row pair
-  of a (3, m) block [q_i, v_i, a_i], so that q_i + c v_i and v_i + c a_i are one operation on
-  both; the same elementwise operations in the same order (RK4's sums stay
-  ((d1 + 2 d2) + 2 d3) + d4 for both), so the same bits;
-- no temporaries: every result goes into a preallocated array (``out=``), the step sizes are
-  arrays, and pinocchio gets contiguous float64 rows it reads without conversion;
-- ``Robot.configuration`` is called only for an arm with a continuous joint, and the
+- fewer calls: the state (q, v) is one (2, m) array and each RK4 stage's derivative (v_i, a_i)
+  a row pair of a (3, m) block [q_i, v_i, a_i], so that q + c v_i and v + c a_i are one call
+  (26 arithmetic calls a step become 13, plus 4 copies of ABA's result); the same elementwise
+  operations in the same order, RK4's sums staying ((d1 + 2 d2) + 2 d3) + d4, so the same bits;
+- the step sizes are arrays (a Python float operand costs a conversion in every call), and the
+  results go into preallocated arrays;
+- ``Robot.configuration`` is called only on an arm with a continuous joint, and the
   measurement's ``servo`` only when it changes the state the servo sees;
 - the learning measurement y(k) depends on q(k) alone, so it is computed for the whole
   execution after the pass (:meth:`Measurement.positions`); the servo reading, which feeds the
   control law, stays in the loop.
+
+A copy of the loop for one servo tick and one RK4 step per sample saves another 0.5 us (3 %) and
+is not kept.
 """
 
 from __future__ import annotations
