@@ -2,7 +2,7 @@
 
 Plant.run must give Plant.run_reference's signals bit for bit (issue 13: signals stay
 bit-identical), Measurement.positions the values of position(k, q[k]) sample by sample, and
-LowPass.filter those of one call per sample: compared with array_equal, never with a tolerance.
+LowPass.filter those of one call per sample: compared byte for byte, never with a tolerance.
 """
 
 from __future__ import annotations
