@@ -28,7 +28,7 @@ def measurement_floor_mm(config: MeasurementConfig, scenario: Scenario, seed: in
     path = scenario.path
     measurement = build_measurement(config, scenario.true_robot.m, scenario.ts, 1, seed)
     measurement.reset(path.q[0], np.zeros(scenario.true_robot.m), path.samples)
-    y = np.array([measurement.position(k, q) for k, q in enumerate(path.q)])
+    y = measurement.positions(path.q)
     robot, task = scenario.true_robot, path.task
     P = np.array([robot.tool_pose(q)[0] for q in y[1:]])
     return float(1e3 * np.sqrt(np.mean(position_contour_error(task, P) ** 2)))
@@ -115,7 +115,7 @@ def component_floor(config: MeasurementConfig, scenario: Scenario, seed: int) ->
     robot, task = scenario.true_robot, path.task
     measurement = build_measurement(config, robot.m, scenario.ts, 1, seed)
     measurement.reset(path.q[0], np.zeros(robot.m), path.samples)
-    y = np.array([measurement.position(k, q) for k, q in enumerate(path.q)])[1:]
+    y = measurement.positions(path.q)[1:]
     P, R, J6 = robot.kinematics_batch(y)
     eps, J = _contour_along_path(task, path, y, P, R, J6)
     floor = np.sqrt(np.mean(eps**2, axis=0))
