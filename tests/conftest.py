@@ -23,6 +23,18 @@ def one_blas_thread():
         yield
 
 
+@pytest.fixture(scope="session", autouse=True)
+def path_cache_of_the_session(tmp_path_factory: pytest.TempPathFactory):
+    """The path cache (simulation/_path_cache.py) in a folder of this session, never the user's.
+
+    Session-wide, so that the session fixtures (standard_runs) and subprocesses (sweep workers,
+    `ilccf` runs) use it too; tests of the cache itself point it elsewhere with monkeypatch.
+    """
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("ILCCF_CACHE_DIR", str(tmp_path_factory.mktemp("ilccf_cache")))
+        yield
+
+
 @pytest.fixture(scope="session")
 def robot() -> Robot:
     return Robot(load_model(CONFIGS / "robots" / "ra610.urdf"), "tool")

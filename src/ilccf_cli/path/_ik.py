@@ -179,4 +179,6 @@ def path_ik(
         # Extrapolate the last two solutions: Newton then needs one or two steps.
         guess = 2.0 * q[k] - q[k - 1] if k else q[k]
     sigma_min = jacobian_rank(J, names, label=lambda k: f"path sample {k} ({_pose(task, P[k])})")
-    return q, residual, sigma_min
+    # Its own contiguous array rather than a column view of the SVD's: the path cache stores it
+    # so, and a path from the cache then has the same layout as a computed one.
+    return q, residual, np.ascontiguousarray(sigma_min)

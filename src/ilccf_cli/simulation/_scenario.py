@@ -34,6 +34,7 @@ from ilccf_cli.path import (
     spline_through,
 )
 from ilccf_cli.robot import JointLimits, Robot, load_arm, perturbed_model
+from ilccf_cli.simulation._path_cache import cached_path
 
 FloatArray = NDArray[np.float64]
 
@@ -295,8 +296,16 @@ def build_scenario(loaded: LoadedExperiment) -> Scenario:
         raise InputError(
             f"{where}: field 'feedrate': {str(exc).removeprefix('feedrate: ')}"
         ) from None
+    seed = np.array(path_cfg.ik.seed_rad)
     try:
-        path = build_path(true_robot, task, feedrate, np.array(path_cfg.ik.seed_rad))
+        # The IK of the path, solved once per input (see _path_cache: what the key holds).
+        path = cached_path(
+            loaded,
+            task,
+            feedrate,
+            true_robot.m,
+            lambda: build_path(true_robot, task, feedrate, seed),
+        )
     except InputError as exc:
         if "path sample 0 " in str(exc):  # the first sample is solved from the seed
             where = loaded.line_of(loaded.path_file, ("ik", "seed_rad"))
