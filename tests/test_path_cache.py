@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 import ilccf_cli
 from ilccf_cli.cli import app
 from ilccf_cli.config import load_experiment, parse_overrides
+from ilccf_cli.errors import InputError
 from ilccf_cli.path import DesiredPath
 from ilccf_cli.simulation import _path_cache, _scenario, build_scenario
 from ilccf_cli.simulation._path_cache import cache_dir, load_path, path_key, store_path
@@ -195,11 +196,39 @@ def test_the_key_changes_with_the_code_and_the_libraries(
     assert set(fingerprint) >= {"ilccf", "source_sha256", "numpy", "pinocchio", "ruckig"}
 
 
-def test_a_changed_input_is_a_miss_and_a_new_file(cache: Path, tmp_path: Path) -> None:
-    build(experiment_copy(tmp_path / "a"))
-    build(experiment_copy(tmp_path / "b", path_edit=("q6_rad = 0.0 ", "q6_rad = 0.05 ")))
-    build(experiment_copy(tmp_path / "c", urdf_extra="<!-- same robot, other bytes -->"))
-    assert len(cached_files(cache)) == 3
+@pytest.mark.parametrize("what", CHANGES)
+def test_a_changed_input_is_a_miss(
+    what: str, cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The IK runs again for every change: it stores a new path, or fails where the base did not.
+
+    A failure proves the miss as well: a hit would have returned the base's path. Locking a joint
+    of the 6-joint RA610 fails before the path (5 joints are too few): the key test covers it.
+    """
+    build(experiment_copy(tmp_path / "base"))
+    (stored,) = cached_files(cache)
+    solved: list[int] = []
+    original = _scenario.build_path
+
+    def counted(*args: object, **kwargs: object) -> DesiredPath:
+        solved.append(1)
+        return original(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(_scenario, "build_path", counted)
+    changed = experiment_copy(tmp_path / "changed", **CHANGES[what])  # type: ignore[arg-type]
+    try:
+        path = build(changed)
+    except InputError as exc:
+        assert cached_files(cache) == [stored]
+        if what == "locked joint":
+            assert "after locked_joints" in str(exc) and solved == []
+        else:
+            assert solved == [1] and "path sample 0" in str(exc), (what, str(exc))
+        return
+    assert solved == [1], what
+    assert len(cached_files(cache)) == 2
+    monkeypatch.setenv("ILCCF_NO_CACHE", "1")
+    assert_same_path(build(changed), path)
 
 
 def test_fields_that_never_enter_the_path_keep_the_key(tmp_path: Path) -> None:
