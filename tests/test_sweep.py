@@ -166,6 +166,18 @@ def test_config_hash_is_of_the_effective_config(tmp_path: Path) -> None:
     assert [t.config_hash for t in tasks] == [t.config_hash for t in again]
 
 
+def test_config_hash_does_not_depend_on_where_the_configs_lie(tmp_path: Path) -> None:
+    # The effective config of an overridden point starts with a comment naming the experiment's
+    # absolute path; a moved checkout must still resume its sweep folders.
+    moved = tmp_path / "moved" / "configs"
+    shutil.copytree(CONFIGS, moved)
+    here = plan(load_sweep(write(tmp_path, "a.toml", TINY)))
+    there_text = TINY.replace(str(CASE1), str(moved / "experiments/case1_fixed_rho025.toml"))
+    there = plan(load_sweep(write(tmp_path, "b.toml", there_text)))
+    assert [t.config_hash for t in here] == [t.config_hash for t in there]
+    assert len({t.config_hash for t in here}) == 4
+
+
 def test_table_round_trips_and_leaves_no_temporary_file(tmp_path: Path) -> None:
     rows = [
         {"point": 1, "x": 0.5, "status": "complete", "list": [1.0, None], "flag": None},

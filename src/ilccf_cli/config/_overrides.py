@@ -243,7 +243,11 @@ def dump_toml(data: dict[str, Any], _prefix: tuple[str, ...] = ()) -> str:
     return out
 
 
+#: First words of the header comment of an effective config (it names the file it came from).
+EFFECTIVE_HEADER = "# effective config:"
+
+
 def effective_text(file: str, data: dict[str, Any], overrides: Sequence[Override]) -> str:
     """The effective config of ``file`` after ``overrides``, as TOML with a header comment."""
     given = " ".join(o.label for o in overrides)
-    return f"# effective config: {file} with {given}\n" + dump_toml(data)
+    return f"{EFFECTIVE_HEADER} {file} with {given}\n" + dump_toml(data)

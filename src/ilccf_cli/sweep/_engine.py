@@ -32,6 +32,7 @@ from typing import Any
 
 from ilccf_cli.config import LoadedExperiment, load_experiment, parse_overrides, resolve
 from ilccf_cli.config._fuzzy import load_regulator
+from ilccf_cli.config._overrides import EFFECTIVE_HEADER
 from ilccf_cli.errors import InputError
 from ilccf_cli.sweep._spec import Sweep
 from ilccf_cli.sweep._table import FINAL
@@ -68,10 +69,20 @@ def config_hash(texts: dict[str, str]) -> str:
     """Content hash (16 hex digits) of the texts of every file of an effective config.
 
     Only the contents count, not the paths they were read from, so a sweep folder resumes when
-    the sweep is started from another directory.
+    the sweep is started from another directory or the checkout has moved: the header comment of
+    an effective config (``# effective config: /abs/path with ...``) names a path and is left out
+    (the overrides it names are in the TOML below it).
     """
-    blob = json.dumps(sorted(texts.values()), ensure_ascii=False).encode()
+    contents = [_without_header(text) for text in texts.values()]
+    blob = json.dumps(sorted(contents), ensure_ascii=False).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def _without_header(text: str) -> str:
+    """``text`` without the first line when it is an effective config's header comment."""
+    if text.startswith(EFFECTIVE_HEADER):
+        return text.partition("\n")[2]
+    return text
 
 
 def effective_texts(loaded: LoadedExperiment) -> dict[str, str]:
