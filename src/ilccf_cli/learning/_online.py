@@ -56,6 +56,8 @@ class _OnlineBase:
         self._B = np.array(loop.B)
         self._CA = loop.C @ loop.A  # (m, n)
         self._CB = loop.C @ loop.B  # (m, m)
+        self._shape_e = (self._p,)
+        self._shape_J = (self._p, self._CB.shape[0])
         self._k = 0
 
     @property
@@ -80,8 +82,8 @@ class _OnlineBase:
         e = np.asarray(eps, dtype=float)
         Jk = np.asarray(J, dtype=float)
         th = np.asarray(theta, dtype=float)
-        p, m = self._p, self._CB.shape[0]
-        if e.shape != (p,) or Jk.shape != (p, m) or th.shape != (p,):
+        if e.shape != self._shape_e or Jk.shape != self._shape_J or th.shape != self._shape_e:
+            p, m = self._shape_J
             raise InputError(
                 f"sample {self._k + 1}: expected eps ({p},), J ({p}, {m}), theta ({p},); "
                 f"found {e.shape}, {Jk.shape}, {th.shape}"
@@ -89,26 +91,29 @@ class _OnlineBase:
         return e, Jk, th
 
     def _apply_right_inverse(
-        self, Jk: NDArray[np.float64], rhs: NDArray[np.float64]
+        self, Jk: NDArray[np.float64], rhs: NDArray[np.float64], overwrite: bool = False
     ) -> NDArray[np.float64]:
         """Return ``H⁺ rhs`` (m, ...) with ``H = J C B``, ``H⁺ = Hᵀ (H Hᵀ)⁻¹ = Q R⁻ᵀ``.
 
         A square H (p = m, the robust design) is solved directly by LU with partial pivoting
-        (one LAPACK call, as accurate as the QR route for these condition numbers, ~1e3).
+        (one LAPACK call, as accurate as the QR route for these condition numbers, ~1e3). With
+        ``overwrite`` and a Fortran-ordered ``rhs`` the LU solve works in place and returns
+        ``rhs`` itself (no copy per sample). The pivot ratio is checked on plain floats: a
+        comparison of the same numbers, cheaper than two numpy reductions over p values.
         """
         p = self._p
         H = Jk @ self._CB
         if p == H.shape[1]:
-            lu, _, x, info = lapack.dgesv(H, rhs)
+            lu, _, x, info = lapack.dgesv(H, rhs, overwrite_a=1, overwrite_b=int(overwrite))
             if info == 0:
-                d = np.abs(lu.diagonal())
-                if d.min() > self._rcond * d.max():
+                d = [abs(v) for v in lu.diagonal().tolist()]
+                if min(d) > self._rcond * max(d):
                     return x
         else:
             qr, tau, _, info = lapack.dgeqrf(H.T)  # Hᵀ = Q R
             if info == 0:
-                d = np.abs(qr.diagonal())
-                if d.min() > self._rcond * d.max():
+                d = [abs(v) for v in qr.diagonal().tolist()]
+                if min(d) > self._rcond * max(d):
                     y, _ = lapack.dtrtrs(qr[:p], rhs, lower=0, trans=1)  # Rᵀ y = rhs
                     Q, _, _ = lapack.dorgqr(qr, tau)
                     return Q @ y
@@ -155,9 +160,19 @@ class TruncatedLearner(_OnlineBase):
             raise InputError(f"n_e must be an integer >= 1 (samples), found {n_e!r}")
         self._n_e = int(n_e)
         w = self._n_e - 1  # columns ε(i), i <= k, still in the window at step k
-        n = loop.n_states
+        n, m, p = loop.n_states, loop.n_joints, self._p
+        self._w = w
         self._V = np.zeros((n, w))  # x_k(i) for the open columns, in ring order
-        self._rhs = np.zeros((self._p, w + 1))  # [J C A x_k(i) ... | (Θ − I) ε(k+1)]
+        # [J C A x_k(i) ... | (Θ − I) ε(k+1)], Fortran order so that the LU solve of a square H
+        # overwrites it with W in place; the views and work arrays are made once (module doc).
+        self._rhs = np.zeros((p, w + 1), order="F")
+        self._rhs_open, self._rhs_new = self._rhs[:, :w], self._rhs[:, w]
+        self._in_place = p == m
+        self._CAV = np.empty((m, w))
+        self._AV = np.empty((n, w))
+        self._BW = np.empty((n, w))
+        self._absV = np.empty((n, w))
+        self._tiny = np.empty((n, w), dtype=bool)
         self._head = 0  # ring slot of the oldest column
         self.reset()
 
@@ -190,18 +205,23 @@ class TruncatedLearner(_OnlineBase):
             ``Δr(k)`` (rad), block row ``k`` of ``L_Ne ε``.
         """
         e, Jk, th = self._inputs(eps, J, theta)
-        w = self._n_e - 1
-        V, rhs = self._V, self._rhs
-        rhs[:, :w] = Jk @ (self._CA @ V)
-        rhs[:, w] = (th - 1.0) * e
+        w, V, rhs = self._w, self._V, self._rhs
+        np.matmul(Jk, np.matmul(self._CA, V, out=self._CAV), out=self._rhs_open)
+        np.multiply(th - 1.0, e, out=self._rhs_new)
         # W (m, w + 1): −l(k, i) ε(i) for the open columns i, then l(k, k+1) ε(k+1)
-        W = self._apply_right_inverse(Jk, rhs)
-        dr = W[:, w] - W[:, :w].sum(axis=1)
+        W = self._apply_right_inverse(Jk, rhs, overwrite=self._in_place)
+        W_open, w_new = W[:, :w], W[:, w]
+        dr = w_new - W_open.sum(axis=1)
         if w:
-            V[:] = self._A @ V - self._B @ W[:, :w]
-            V[:, self._head] = self._B @ W[:, w]  # the oldest column leaves, ε(k+1) enters
+            np.subtract(
+                np.matmul(self._A, V, out=self._AV),
+                np.matmul(self._B, W_open, out=self._BW),
+                out=V,
+            )
+            np.matmul(self._B, w_new, out=V[:, self._head])  # the oldest leaves, ε(k+1) enters
             self._head = (self._head + 1) % w
-            np.copyto(V, 0.0, where=np.abs(V) < _FLUSH)
+            np.less(np.abs(V, out=self._absV), _FLUSH, out=self._tiny)
+            np.copyto(V, 0.0, where=self._tiny)
         self._k += 1
         return dr
 

@@ -223,26 +223,28 @@ class ContourTask:
         O = kin.R[:, 2]
         d = P - c.center
         # Rows of G act on the stacked Jacobian [Jv; Jw]: d eps = G [dP; omega], using
-        # d(u . O) = u . (omega x O) = (O x u) . omega.
-        ox, oy, oz = O
+        # d(u . O) = u . (omega x O) = (O x u) . omega. The small rows are built from plain
+        # floats (the same numbers as numpy scalars, without their per-element cost); every
+        # product and sum is the numpy/BLAS call it always was.
+        ox, oy, oz = O.tolist()
         S = np.array([[0.0, -oz, oy], [oz, 0.0, -ox], [-oy, ox, 0.0]])  # S v = O x v
-        w1, w2 = S @ self.u1, S @ self.u2
+        w1, w2 = (S @ self.u1).tolist(), (S @ self.u2).tolist()
+        dx, dy, dz = d.tolist()
         rows = [
-            [2.0 * d[0], 2.0 * d[1], 2.0 * d[2], 0.0, 0.0, 0.0],
-            [*c.normal, 0.0, 0.0, 0.0],
+            [2.0 * dx, 2.0 * dy, 2.0 * dz, 0.0, 0.0, 0.0],
+            [*c.normal.tolist(), 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, *w1],
             [0.0, 0.0, 0.0, *w2],
+            [0.0] * 6,  # eps_q6 row, set below
         ]
-        values = [d @ d - c.radius**2, c.normal @ d, self.u1 @ O, self.u2 @ O]
-        rows.append([0.0] * 6)  # eps_q6 row, set below
+        i6 = self.q6_index
+        values = [d @ d - c.radius**2, c.normal @ d, self.u1 @ O, self.u2 @ O, q[i6] - self.q6]
         if Pd is not None and tangent is not None:
             rows.append([*tangent.tolist(), 0.0, 0.0, 0.0])
+            values.append(tangent @ (P - Pd))
         J = np.array(rows) @ kin.J
         J[4] = 0.0
-        J[4, self.q6_index] = 1.0
-        values.append(q[self.q6_index] - self.q6)
-        if Pd is not None and tangent is not None:
-            values.append(tangent @ (P - Pd))
+        J[4, i6] = 1.0
         eps = np.array(values)
         return eps, J
 
