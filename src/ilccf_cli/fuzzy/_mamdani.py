@@ -201,13 +201,18 @@ def _trapezoid(y: NDArray[np.float64], x: NDArray[np.float64]) -> float:
     return float(0.5 * np.sum((y[1:] + y[:-1]) * np.diff(x)))
 
 
-def _centroid_one(w: list[float], c0: float, h: float, use_max: bool) -> float:
-    """Scalar `centroid` on plain floats (the online path)."""
+def _centroid_one(
+    w: list[float], peaks: tuple[float, ...], h: float, use_max: bool, empty: float
+) -> float:
+    """Scalar `centroid` on plain floats (the online path).
+
+    ``peaks`` are the lower ends ``c_k`` of the four segments (``c_0 = rho_min``, then ``+ h``
+    each), ``empty`` the value of an empty set (``rho_min + 4 h``, i.e. ``rho_max``).
+    """
     area = 0.0
     moment = 0.0
-    ck = c0
+    a = w[0]
     for k in range(N_LABELS - 1):
-        a = w[k]
         b = w[k + 1]
         ab = a + b
         if ab > 0.0:
@@ -221,9 +226,9 @@ def _centroid_one(w: list[float], c0: float, h: float, use_max: bool) -> float:
                 part = 0.5 * ab
                 first = a / 6.0 + b / 3.0
             area += part
-            moment += ck * part + h * first
-        ck += h
-    return moment / area if area > 0.0 else c0 + (N_LABELS - 1) * h
+            moment += peaks[k] * part + h * first
+        a = b
+    return moment / area if area > 0.0 else empty
 
 
 @dataclass(frozen=True)
@@ -245,6 +250,12 @@ class MamdaniSystem:
     rho_max: float = 0.9
     aggregation: Aggregation = "max"
     _table: tuple[tuple[int, ...], ...] = field(init=False, repr=False, compare=False)
+    _cells: tuple[tuple[tuple[int, ...], ...], ...] = field(init=False, repr=False, compare=False)
+    _peaks: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _h: float = field(init=False, repr=False, compare=False)
+    _empty: float = field(init=False, repr=False, compare=False)
+    _use_max: bool = field(init=False, repr=False, compare=False)
+    _one_input: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _check_aggregation(self.aggregation)
@@ -253,8 +264,28 @@ class MamdaniSystem:
                 f"output range must satisfy 0 < rho_min < rho_max < 1; "
                 f"found [{self.rho_min}, {self.rho_max}]"
             )
-        table = self.grid.table.reshape(N_LABELS, -1).tolist()
-        object.__setattr__(self, "_table", tuple(tuple(row) for row in table))
+        table = tuple(tuple(row) for row in self.grid.table.reshape(N_LABELS, -1).tolist())
+        object.__setattr__(self, "_table", table)
+        # The consequents of the (up to) four rules that fire in cell (i, j): rows i, i + 1 and
+        # columns j, j + 1 of the grid, in the order evaluate_one combines them.
+        cells = tuple(
+            tuple(
+                (lo[j], lo[j + 1], hi[j], hi[j + 1]) if len(lo) > 1 else (lo[0], hi[0])
+                for j in range(max(len(lo) - 1, 1))
+            )
+            for lo, hi in zip(table[:-1], table[1:], strict=True)
+        )
+        object.__setattr__(self, "_cells", cells)
+        # c_k by repeated addition of the spacing, as the centroid has always summed them
+        h = (self.rho_max - self.rho_min) / (N_LABELS - 1)
+        peaks = [self.rho_min]
+        for _ in range(N_LABELS - 2):
+            peaks.append(peaks[-1] + h)
+        object.__setattr__(self, "_peaks", tuple(peaks))
+        object.__setattr__(self, "_h", h)
+        object.__setattr__(self, "_empty", self.rho_min + (N_LABELS - 1) * h)
+        object.__setattr__(self, "_use_max", self.aggregation == "max")
+        object.__setattr__(self, "_one_input", len(self.grid.inputs) == 1)
 
     @property
     def n_inputs(self) -> int:
@@ -299,27 +330,47 @@ class MamdaniSystem:
         -------
         rho : float
         """
-        use_max = self.aggregation == "max"
-        w = [0.0] * N_LABELS
-        i, f = active_sets(x[0], universes[0])
         if self.n_inputs == 1:
-            w[self._table[i][0]] = 1.0 - f
-            label = self._table[i + 1][0]
-            w[label] = max(w[label], f) if use_max else w[label] + f
+            return self.rho_at(x[0], universes[0])
+        return self.rho_at(x[0], universes[0], x[1], universes[1])
+
+    def rho_at(self, x1: float, u1: float, x2: float = 0.0, u2: float = 1.0) -> float:
+        """`evaluate_one` on floats: inputs ``x1`` (universe ``u1``) and ``x2`` (``u2``).
+
+        The second input is ignored by a one-input system. This is the online path the
+        regulators call (no sequences built per sample).
+        """
+        use_max = self._use_max
+        w = [0.0] * N_LABELS
+        i, f = active_sets(x1, u1)
+        if self._one_input:
+            lo, hi = self._cells[i][0]
+            w[lo] = 1.0 - f
+            if use_max:
+                if f > w[hi]:
+                    w[hi] = f
+            else:
+                w[hi] += f
         else:
-            j, g = active_sets(x[1], universes[1])
-            row_lo = self._table[i]
-            row_hi = self._table[i + 1]
-            for label, strength in (
-                (row_lo[j], (1.0 - f) * (1.0 - g)),
-                (row_lo[j + 1], (1.0 - f) * g),
-                (row_hi[j], f * (1.0 - g)),
-                (row_hi[j + 1], f * g),
-            ):
-                if use_max:
-                    if strength > w[label]:
-                        w[label] = strength
-                else:
-                    w[label] += strength
-        h = (self.rho_max - self.rho_min) / (N_LABELS - 1)
-        return _centroid_one(w, self.rho_min, h, use_max)
+            j, g = active_sets(x2, u2)
+            f1, g1 = 1.0 - f, 1.0 - g
+            a, b, c, d = self._cells[i][j]
+            if use_max:  # w starts at 0: a strength replaces a label's weight when larger
+                s = f1 * g1
+                if s > w[a]:
+                    w[a] = s
+                s = f1 * g
+                if s > w[b]:
+                    w[b] = s
+                s = f * g1
+                if s > w[c]:
+                    w[c] = s
+                s = f * g
+                if s > w[d]:
+                    w[d] = s
+            else:
+                w[a] += f1 * g1
+                w[b] += f1 * g
+                w[c] += f * g1
+                w[d] += f * g
+        return _centroid_one(w, self._peaks, self._h, use_max, self._empty)

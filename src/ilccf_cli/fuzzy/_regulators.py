@@ -74,7 +74,9 @@ class Regulator(Protocol):
         """Batch: ``eps`` shape (N, 5) signed errors (only ``|eps|`` is used)."""
         ...
 
-    def evaluate_one(self, eps: Sequence[float]) -> tuple[tuple[float, ...], bool]:
+    def evaluate_one(
+        self, eps: Sequence[float] | NDArray[np.float64]
+    ) -> tuple[tuple[float, ...], bool]:
         """One sample: ``eps`` of length 5; returns the five diagonal entries and the fallback."""
         ...
 
@@ -126,7 +128,7 @@ def _abs_errors(eps: ArrayLike) -> NDArray[np.float64]:
     return x
 
 
-def _one(eps: Sequence[float]) -> list[float]:
+def _one(eps: Sequence[float] | NDArray[np.float64]) -> list[float]:
     values = eps.tolist() if isinstance(eps, np.ndarray) else [float(v) for v in eps]
     if len(values) != N_COMPONENTS:
         raise InputError(f"eps: expected 5 values; found {len(values)}")
@@ -190,7 +192,9 @@ class FixedRegulator:
             fallback=np.zeros(n, dtype=bool),
         )
 
-    def evaluate_one(self, eps: Sequence[float]) -> tuple[tuple[float, ...], bool]:
+    def evaluate_one(
+        self, eps: Sequence[float] | NDArray[np.float64]
+    ) -> tuple[tuple[float, ...], bool]:
         """Return ``((rho,) * 5, False)``."""
         r = float(self.rho)
         return (r, r, r, r, r), False
@@ -276,13 +280,15 @@ class IndependentFuzzyRegulator:
             fallback=np.zeros(x.shape[0], dtype=bool),
         )
 
-    def evaluate_one(self, eps: Sequence[float]) -> tuple[tuple[float, ...], bool]:
+    def evaluate_one(
+        self, eps: Sequence[float] | NDArray[np.float64]
+    ) -> tuple[tuple[float, ...], bool]:
         """Single-sample inference; equals a row of `evaluate`.
 
         Parameters
         ----------
-        eps : sequence of float, length 5
-            Equivalent contour error of one sample.
+        eps : sequence of float or ndarray, length 5
+            Equivalent contour error of one sample (a list or an ndarray).
 
         Returns
         -------
@@ -294,14 +300,14 @@ class IndependentFuzzyRegulator:
         u = self._u
         if u is None:
             raise _unset(self.kind)
-        x = _one(eps)
+        x1, x2, x3, x4, x5 = _one(eps)
         pos, ori, q6 = self._systems
         try:
-            rho_p = pos.evaluate_one(x[0:2], u[0:2])
-            rho_o = ori.evaluate_one(x[2:4], u[2:4])
-            rho_q = q6.evaluate_one(x[4:5], u[4:5])
+            rho_p = pos.rho_at(x1, u[0], x2, u[1])
+            rho_o = ori.rho_at(x3, u[2], x4, u[3])
+            rho_q = q6.rho_at(x5, u[4])
         except InputError:
-            _abs_errors([x])  # names the NaN component
+            _abs_errors([[x1, x2, x3, x4, x5]])  # names the NaN component
             raise
         return (rho_p, rho_p, rho_o, rho_o, rho_q), False
 
@@ -364,13 +370,15 @@ class UnifiedFuzzyRegulator:
             theta=np.repeat(rho[:, None], N_COMPONENTS, axis=1), firing=firing, fallback=fallback
         )
 
-    def evaluate_one(self, eps: Sequence[float]) -> tuple[tuple[float, ...], bool]:
+    def evaluate_one(
+        self, eps: Sequence[float] | NDArray[np.float64]
+    ) -> tuple[tuple[float, ...], bool]:
         """Single-sample inference; equals a row of `evaluate`.
 
         Parameters
         ----------
-        eps : sequence of float, length 5
-            Equivalent contour error of one sample.
+        eps : sequence of float or ndarray, length 5
+            Equivalent contour error of one sample (a list or an ndarray).
 
         Returns
         -------

@@ -72,6 +72,12 @@ def weighted_average(
     return rho, fallback
 
 
+def _in_cell(term: int, cell: tuple[int, ...]) -> bool:
+    """Whether term ``N_LABELS * input + label`` names one of the two active labels of its input."""
+    k, label = divmod(term, N_LABELS)
+    return 0 <= label - cell[k] <= 1
+
+
 @dataclass(frozen=True)
 class SugenoSystem:
     """The unified zero-order Sugeno system of ILCCfu.
@@ -89,6 +95,9 @@ class SugenoSystem:
     rho_max: float = 0.9
     _terms: tuple[tuple[int, ...], ...] = field(init=False, repr=False, compare=False)
     _constants: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _candidates: dict[tuple[int, ...], tuple[tuple[tuple[int, ...], float], ...]] = field(
+        init=False, repr=False, compare=False, default_factory=dict
+    )
 
     def __post_init__(self) -> None:
         if not 0.0 < self.rho_min < self.rho_max < 1.0:
@@ -149,13 +158,15 @@ class SugenoSystem:
             True when no rule fired (then ``rho = rho_max``).
         """
         mu = [0.0] * (N_LABELS * N_INPUTS)
+        cell = []
         for k in range(N_INPUTS):
             i, f = active_sets(x[k], universes[k])
             mu[N_LABELS * k + i] = 1.0 - f
             mu[N_LABELS * k + i + 1] = f
+            cell.append(i)
         num = 0.0
         den = 0.0
-        for terms, c in zip(self._terms, self._constants, strict=True):
+        for terms, c in self._rules_in(tuple(cell)):
             w = 1.0
             for t in terms:
                 w *= mu[t]
@@ -164,3 +175,20 @@ class SugenoSystem:
         if den == 0.0:
             return self.rho_max, True
         return num / den, False
+
+    def _rules_in(self, cell: tuple[int, ...]) -> tuple[tuple[tuple[int, ...], float], ...]:
+        """The rules (terms, constant), in table order, that can fire in a cell of the inputs.
+
+        In cell ``(i_1 … i_5)`` (the lower active label of each input) only labels ``i_k`` and
+        ``i_k + 1`` have a non-zero membership; any other rule has strength exactly 0 and adds
+        exactly 0 to both sums of (53), so leaving it out changes no bit. Cached per cell.
+        """
+        rules = self._candidates.get(cell)
+        if rules is None:
+            rules = tuple(
+                (terms, c)
+                for terms, c in zip(self._terms, self._constants, strict=True)
+                if all(_in_cell(t, cell) for t in terms)
+            )
+            self._candidates[cell] = rules
+        return rules
