@@ -35,6 +35,8 @@ the tests hold the online learner to).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -161,6 +163,10 @@ class FilteredLearner:
         m = learner.loop.n_joints
         self._E = np.zeros((0, p))  # ε(1 …), row n − 1 = ε(n)
         self._Et = np.zeros((0, p))  # ε̃(1 …) as far as computed
+        self._Et2 = np.zeros((0, p))  # their squares (each computed once, for the RMS)
+        self._dz_list = self._dz.tolist()
+        self._gz_sum = self._gz.sum()  # the full windows' sums (the edge rows sum their part)
+        self._g_sum = self._g.sum()
         self._nt = 0  # ε̃ values computed
         self._Th = np.zeros((0, p))  # Θ(1 …)
         self._Js = np.zeros((0, p, m))  # J(1 …)
@@ -204,7 +210,7 @@ class FilteredLearner:
         n = self._n
         a, b = i + self._s0, i + self._s0 + self._f.size  # taps reach E[a:b]
         lo, hi = max(a, 0), min(b, n)
-        e = self._f[lo - a : hi - a] @ self._E[lo:hi]
+        e = self._f[lo - a : hi - a].dot(self._E[lo:hi])
         if lo > a:  # before the first sample: the robot rests there, ε(1) held
             e = e + self._f[: lo - a].sum() * self._E[0]
         if hi < b:  # beyond the last sample: the robot rests there, ε(T) held
@@ -216,18 +222,35 @@ class FilteredLearner:
         i, n = self._rows, self._n
         last = min(i + self._hz, n - 1)  # ε̃ needed up to here
         while self._nt <= last:
-            self._Et[self._nt] = self._reversed(self._nt)
+            e_t = self._reversed(self._nt)
+            self._Et[self._nt] = e_t
+            if self._dz_on:
+                np.multiply(e_t, e_t, out=self._Et2[self._nt])
             self._nt += 1
         e = self._Et[i]
         if self._dz_on:  # dead zone on the local RMS amplitude of each component
-            lo, hi = max(i - self._hz, 0), last + 1
-            gz = self._gz[lo - i + self._hz : hi - i + self._hz]
-            amplitude = np.sqrt(gz @ self._Et[lo:hi] ** 2 / gz.sum())
-            safe = np.where(amplitude > 0.0, amplitude, 1.0)
-            e = e * np.where(amplitude > self._dz, 1.0 - self._dz / safe, 0.0)
-        lo, hi = max(i - self._h, 0), min(i + self._h + 1, n)
-        g = self._g[lo - i + self._h : hi - i + self._h]
-        theta = g @ self._Th[lo:hi] / g.sum()
+            hz = self._hz
+            lo, hi = max(i - hz, 0), last + 1
+            if lo == i - hz and hi == i + hz + 1:
+                gz, gz_sum = self._gz, self._gz_sum
+            else:
+                gz = self._gz[lo - i + hz : hi - i + hz]
+                gz_sum = gz.sum()
+            # A(k) and the scale max(0, 1 − δ/A(k)) per component on floats (p of them; the
+            # same IEEE operations as on arrays): A > δ >= 0 implies A > 0.
+            power = (gz.dot(self._Et2[lo:hi]) / gz_sum).tolist()
+            scale = []
+            for s, delta in zip(power, self._dz_list, strict=True):
+                amplitude = math.sqrt(s)
+                scale.append(1.0 - delta / amplitude if amplitude > delta else 0.0)
+            e = e * np.array(scale)
+        h = self._h
+        lo, hi = max(i - h, 0), min(i + h + 1, n)
+        if lo == i - h and hi == i + h + 1:
+            theta = self._g.dot(self._Th[lo:hi]) / self._g_sum
+        else:
+            g = self._g[lo - i + h : hi - i + h]
+            theta = g.dot(self._Th[lo:hi]) / g.sum()
         self._rows += 1
         return self._inner.step(e, self._Js[i], theta)
 
@@ -238,6 +261,7 @@ class FilteredLearner:
             cap = max(2 * n, 256)
             self._E = np.resize(self._E, (cap, self._E.shape[1]))
             self._Et = np.resize(self._Et, (cap, self._Et.shape[1]))
+            self._Et2 = np.resize(self._Et2, (cap, self._Et2.shape[1]))
             self._Th = np.resize(self._Th, (cap, self._Th.shape[1]))
             self._Js = np.resize(self._Js, (cap, *self._Js.shape[1:]))
         if n < self._start and self._res > 0.0:  # at rest: a sub-count offset, not an error

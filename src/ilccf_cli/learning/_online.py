@@ -12,6 +12,12 @@ Both learners apply ``H⁺ = Hᵀ (H Hᵀ)⁻¹`` with ``H = J C B`` as ``Q R⁻
 number is the square of ``H``'s; a QR pivot ratio ``min |R_ii| / max |R_ii|`` at or below
 ``rcond`` raises InputError naming the sample. States that decay below 1e-250 are flushed to
 zero to keep subnormal arithmetic (and its 100× slowdown) out of the per-sample loop.
+
+Per sample the work is a dozen products of small matrices, so the cost of each numpy call counts
+as much as the arithmetic: work arrays are made once, products go into them (``out=``), and
+``ndarray.dot`` is used where it may (it reaches the same BLAS routine as ``@`` at half the call
+cost). Each product is the same BLAS call on the same operands as before, so every bit of Δr is
+unchanged; merging products into one call (``[CA; A] V``) is not, as OpenBLAS tiles differ.
 """
 
 from __future__ import annotations
@@ -102,7 +108,7 @@ class _OnlineBase:
         comparison of the same numbers, cheaper than two numpy reductions over p values.
         """
         p = self._p
-        H = Jk @ self._CB
+        H = Jk.dot(self._CB)
         if p == H.shape[1]:
             lu, _, x, info = lapack.dgesv(H, rhs, overwrite_a=1, overwrite_b=int(overwrite))
             if info == 0:
@@ -206,18 +212,14 @@ class TruncatedLearner(_OnlineBase):
         """
         e, Jk, th = self._inputs(eps, J, theta)
         w, V, rhs = self._w, self._V, self._rhs
-        np.matmul(Jk, np.matmul(self._CA, V, out=self._CAV), out=self._rhs_open)
+        np.matmul(Jk, self._CA.dot(V, out=self._CAV), out=self._rhs_open)
         np.multiply(th - 1.0, e, out=self._rhs_new)
         # W (m, w + 1): −l(k, i) ε(i) for the open columns i, then l(k, k+1) ε(k+1)
         W = self._apply_right_inverse(Jk, rhs, overwrite=self._in_place)
         W_open, w_new = W[:, :w], W[:, w]
         dr = w_new - W_open.sum(axis=1)
         if w:
-            np.subtract(
-                np.matmul(self._A, V, out=self._AV),
-                np.matmul(self._B, W_open, out=self._BW),
-                out=V,
-            )
+            np.subtract(self._A.dot(V, out=self._AV), self._B.dot(W_open, out=self._BW), out=V)
             np.matmul(self._B, w_new, out=V[:, self._head])  # the oldest leaves, ε(k+1) enters
             self._head = (self._head + 1) % w
             np.less(np.abs(V, out=self._absV), _FLUSH, out=self._tiny)

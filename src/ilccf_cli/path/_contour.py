@@ -225,10 +225,10 @@ class ContourTask:
         # Rows of G act on the stacked Jacobian [Jv; Jw]: d eps = G [dP; omega], using
         # d(u . O) = u . (omega x O) = (O x u) . omega. The small rows are built from plain
         # floats (the same numbers as numpy scalars, without their per-element cost); every
-        # product and sum is the numpy/BLAS call it always was.
+        # product is the BLAS call it always was (ndarray.dot reaches the same routine as @).
         ox, oy, oz = O.tolist()
         S = np.array([[0.0, -oz, oy], [oz, 0.0, -ox], [-oy, ox, 0.0]])  # S v = O x v
-        w1, w2 = (S @ self.u1).tolist(), (S @ self.u2).tolist()
+        w1, w2 = S.dot(self.u1).tolist(), S.dot(self.u2).tolist()
         dx, dy, dz = d.tolist()
         rows = [
             [2.0 * dx, 2.0 * dy, 2.0 * dz, 0.0, 0.0, 0.0],
@@ -238,11 +238,12 @@ class ContourTask:
             [0.0] * 6,  # eps_q6 row, set below
         ]
         i6 = self.q6_index
-        values = [d @ d - c.radius**2, c.normal @ d, self.u1 @ O, self.u2 @ O, q[i6] - self.q6]
+        values = [d.dot(d) - c.radius**2, c.normal.dot(d), self.u1.dot(O), self.u2.dot(O)]
+        values.append(q[i6] - self.q6)
         if Pd is not None and tangent is not None:
             rows.append([*tangent.tolist(), 0.0, 0.0, 0.0])
-            values.append(tangent @ (P - Pd))
-        J = np.array(rows) @ kin.J
+            values.append(tangent.dot(P - Pd))
+        J = np.array(rows).dot(kin.J)
         J[4] = 0.0
         J[4, i6] = 1.0
         eps = np.array(values)
