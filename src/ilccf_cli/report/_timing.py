@@ -148,25 +148,41 @@ def _sample_work(
     ticks = inp.servo_ticks
     rnea = pin.rnea
 
-    s_desired = inp.s_desired
+    s_desired, axes = inp.s_desired, inp.axes
     n_held = len(task.held)
+    kinematics, error = robot.kinematics, task.error
 
-    def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
-        q = y[k + 1]
-        kin = robot.kinematics(q)
-        s_k = None if s_desired is None else float(s_desired[k + 1])
-        a_k = None if inp.axes is None else inp.axes[k + 1]
-        if tangential:
-            return task.error(kin, q, Pd[k + 1], tangent[k + 1], s_k, axis=a_k)  # type: ignore[index]
-        if task.local:
-            return task.error(kin, q, Pd[k + 1], None, s_k, axis=a_k)  # type: ignore[index]
-        return task.error(kin, q, axis=a_k)
+    # One closure per kind of task, chosen here rather than per sample.
+    if tangential or task.local:
+        t_of = tangent if tangential else None
+
+        def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
+            q = y[k + 1]
+            s_k = None if s_desired is None else float(s_desired[k + 1])
+            a_k = None if axes is None else axes[k + 1]
+            t_k = None if t_of is None else t_of[k + 1]
+            return error(kinematics(q), q, Pd[k + 1], t_k, s_k, axis=a_k)  # type: ignore[index]
+
+    elif axes is not None:
+
+        def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
+            q = y[k + 1]
+            return error(kinematics(q), q, axis=axes[k + 1])
+
+    else:
+
+        def eps_J(k: int) -> tuple[FloatArray, FloatArray]:  # noqa: N802 - named like the maths
+            q = y[k + 1]
+            return error(kinematics(q), q)
+
+    evaluate_one = regulator.evaluate_one
 
     def theta_of(eps: FloatArray) -> FloatArray:
-        theta5, _ = regulator.evaluate_one(eps[:5].tolist())
+        theta5, _ = evaluate_one(eps[:5])
+        if n_held == 1:
+            return np.array((*theta5, 1.0) if tangential else theta5)
         extra = [  # every further held joint gets the q6 system (see simulation.held_theta)
-            regulator.evaluate_one([*eps[:4].tolist(), float(eps[4 + h])])[0][4]
-            for h in range(1, n_held)
+            evaluate_one([*eps[:4].tolist(), float(eps[4 + h])])[0][4] for h in range(1, n_held)
         ]
         return np.array((*theta5, *extra, 1.0) if tangential else (*theta5, *extra))
 
