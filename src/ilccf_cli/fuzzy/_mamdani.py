@@ -201,6 +201,10 @@ def _trapezoid(y: NDArray[np.float64], x: NDArray[np.float64]) -> float:
     return float(0.5 * np.sum((y[1:] + y[:-1]) * np.diff(x)))
 
 
+#: ``0.5 s² − s³/3`` at s = 1, as the general formula computes it (``first`` when b = 0).
+_FIRST_S1 = 0.5 * 1.0 - 1.0 / 3.0
+
+
 def _centroid_one(
     w: list[float], peaks: tuple[float, ...], h: float, use_max: bool, empty: float
 ) -> float:
@@ -214,17 +218,22 @@ def _centroid_one(
     a = w[0]
     for k in range(N_LABELS - 1):
         b = w[k + 1]
-        ab = a + b
-        if ab > 0.0:
-            if use_max:
-                s = a / ab
+        if a > 0.0 or b > 0.0:
+            if not use_max:
+                part = 0.5 * (a + b)
+                first = a / 6.0 + b / 3.0
+            elif a == 0.0:  # s = 0: the general formulas below reduce to these, bit for bit
+                part = 0.5 * b
+                first = b / 3.0
+            elif b == 0.0:  # s = 1
+                part = 0.5 * a
+                first = a * _FIRST_S1
+            else:
+                s = a / (a + b)
                 s2 = s * s
                 s3 = s2 * s
                 part = a * (s - 0.5 * s2) + 0.5 * b * (1.0 - s2)
                 first = a * (0.5 * s2 - s3 / 3.0) + b * (1.0 - s3) / 3.0
-            else:
-                part = 0.5 * ab
-                first = a / 6.0 + b / 3.0
             area += part
             moment += peaks[k] * part + h * first
         a = b
