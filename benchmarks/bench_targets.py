@@ -1,13 +1,15 @@
 """Issue 13's targets, each figure printed against its goal (a benchmark, not a test).
 
-Run: ``python benchmarks/bench_targets.py [repeats]`` (default 5; medians over the repeats).
+Run: ``python benchmarks/bench_targets.py [repeats] [sections]`` (default 5 repeats, medians over
+them; sections e.g. ``3,4``, default all).
 
 1. Cold ``ilccf learn`` of Case 1 as a fresh process, and in-process (set-up and HDF5 included),
    as a ratio to the robot time (7 x 1.792 s): goals >= 20x and >= 40x.
 2. Start-up of ``ilccf --help``, ``ilccf --version``, ``ilccf schema`` and ``ilccf validate``
    (fresh processes, wall time): goal <= 0.25 s.
 3. The per-sample online work of ``check-timing`` (``total_with_servo``) for fixed rho, ILCCfi and
-   ILCCfu: goals median <= 0.04 ms, p99 <= 0.1 ms.
+   ILCCfu, with the robust and with the filtered design (``*_30``): goals median <= 0.04 ms,
+   p99 <= 0.1 ms; the parts' medians are printed below each.
 4. Scaling of the learner's cost per sample with N_e (30, 60, 120) and with the joints (6, 7):
    the slope per N_e and per joint.
 
@@ -87,18 +89,39 @@ def start_up(repeats: int) -> None:
         )
 
 
-def per_sample() -> None:
-    print("3. check-timing total_with_servo per sample")
-    for name in ("case1_fixed_rho025", "case4_ilccfi", "case3_ilccfu"):
-        out = subprocess.run(
-            [*ILCCF, "check-timing", str(EXPERIMENTS / f"{name}.toml"), "--json"],
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        doc = json.loads(out.stdout)["total_with_servo"]
-        line(f"{name}: median", doc["p50_ms"], "ms", "<= 0.04", doc["p50_ms"] <= 0.04)
-        line(f"{name}: p99", doc["p99_ms"], "ms", "<= 0.1", doc["p99_ms"] <= 0.1)
+#: Section 3's experiments: fixed rho, ILCCfi and ILCCfu, with the robust design (six
+#: iterations) and with the filtered design of the ``*_30`` experiments (``learning/_filtered.py``).
+PER_SAMPLE = (
+    "case1_fixed_rho025",
+    "case4_ilccfi",
+    "case3_ilccfu",
+    "case1_fixed_rho025_30",
+    "case4_ilccfi_30",
+    "case3_ilccfu_30",
+)
+
+
+def per_sample(repeats: int) -> None:
+    print("3. check-timing total_with_servo per sample (median over runs of each statistic)")
+    for name in PER_SAMPLE:
+        docs = []
+        for _ in range(repeats):
+            out = subprocess.run(
+                [*ILCCF, "check-timing", str(EXPERIMENTS / f"{name}.toml"), "--json"],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            docs.append(json.loads(out.stdout))
+        p50 = float(np.median([d["total_with_servo"]["p50_ms"] for d in docs]))
+        p99 = float(np.median([d["total_with_servo"]["p99_ms"] for d in docs]))
+        line(f"{name}: median", p50, "ms", "<= 0.04", p50 <= 0.04)
+        line(f"{name}: p99", p99, "ms", "<= 0.1", p99 <= 0.1)
+        parts = {
+            key: 1e3 * float(np.median([d["parts"][key]["p50_ms"] for d in docs]))
+            for key in docs[0]["parts"]
+        }
+        print("    parts, median us: " + ", ".join(f"{k} {v:.1f}" for k, v in parts.items()))
 
 
 def scaling(steps: int = 3000) -> None:
@@ -136,12 +159,17 @@ def scaling(steps: int = 3000) -> None:
 
 def main() -> None:
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    sections = {int(v) for v in sys.argv[2].split(",")} if len(sys.argv) > 2 else {1, 2, 3, 4}
     print(f"load average before: {os.getloadavg()[0]:.2f}")
-    cold_learn(repeats)
-    start_up(repeats)
-    per_sample()
-    with threadpool_limits(limits=1, user_api="blas"):
-        scaling()
+    if 1 in sections:
+        cold_learn(repeats)
+    if 2 in sections:
+        start_up(repeats)
+    if 3 in sections:
+        per_sample(repeats)
+    if 4 in sections:
+        with threadpool_limits(limits=1, user_api="blas"):
+            scaling()
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
