@@ -209,6 +209,8 @@ class FilteredLearner:
         """ε̃(i + 1) (p,) through F* from the samples received (ε(1), ε(T) held at the ends)."""
         n = self._n
         a, b = i + self._s0, i + self._s0 + self._f.size  # taps reach E[a:b]
+        if a >= 0 and b <= n:  # all taps on samples received (every row but the ends)
+            return self._f.dot(self._E[a:b])
         lo, hi = max(a, 0), min(b, n)
         e = self._f[lo - a : hi - a].dot(self._E[lo:hi])
         if lo > a:  # before the first sample: the robot rests there, ε(1) held
@@ -252,7 +254,7 @@ class FilteredLearner:
             g = self._g[lo - i + h : hi - i + h]
             theta = g.dot(self._Th[lo:hi]) / g.sum()
         self._rows += 1
-        return self._inner.step(e, self._Js[i], theta)
+        return self._inner._step(e, self._Js[i], theta)  # float rows of shapes (p,), (p, m)
 
     def step(self, eps: ArrayLike, J: ArrayLike, theta: ArrayLike) -> FloatArray | None:
         """Take ε(k+1) (p,), J(k+1) (p, m), diag Θ(k+1) (p,); return Δr(k − lag) (m,) or None."""

@@ -230,20 +230,16 @@ class ContourTask:
         S = np.array([[0.0, -oz, oy], [oz, 0.0, -ox], [-oy, ox, 0.0]])  # S v = O x v
         w1, w2 = S.dot(self.u1).tolist(), S.dot(self.u2).tolist()
         dx, dy, dz = d.tolist()
-        rows = [
-            [2.0 * dx, 2.0 * dy, 2.0 * dz, 0.0, 0.0, 0.0],
-            [*c.normal.tolist(), 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, *w1],
-            [0.0, 0.0, 0.0, *w2],
-            [0.0] * 6,  # eps_q6 row, set below
-        ]
+        # G (p, 6) row by row, flat: the eps_p1, eps_p2, eps_o1, eps_o2, eps_q6 (set below) rows
+        G = [2.0 * dx, 2.0 * dy, 2.0 * dz, 0.0, 0.0, 0.0, *c.normal.tolist(), 0.0, 0.0, 0.0]
+        G += [0.0, 0.0, 0.0, *w1, 0.0, 0.0, 0.0, *w2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         i6 = self.q6_index
         values = [d.dot(d) - c.radius**2, c.normal.dot(d), self.u1.dot(O), self.u2.dot(O)]
         values.append(q[i6] - self.q6)
         if Pd is not None and tangent is not None:
-            rows.append([*tangent.tolist(), 0.0, 0.0, 0.0])
+            G += [*tangent.tolist(), 0.0, 0.0, 0.0]
             values.append(tangent.dot(P - Pd))
-        J = np.array(rows).dot(kin.J)
+        J = np.array(G).reshape(len(values), 6).dot(kin.J)
         J[4] = 0.0
         J[4, i6] = 1.0
         eps = np.array(values)
