@@ -436,3 +436,84 @@ def test_output_range_is_configurable(ilccfi: IndependentFuzzyRegulator) -> None
     np.testing.assert_allclose(theta, 0.6 - 0.1 / 3, atol=1e-15)  # lone VL: rho_max - h/3
     with pytest.raises(InputError, match=r"0 < rho_min < rho_max < 1; found \[0.6, 0.2\]"):
         dataclasses.replace(ilccfi, rho_min=0.6, rho_max=0.2)
+
+
+def reference_centroid_one(w: list[float], c0: float, h: float, use_max: bool) -> float:
+    """The scalar centroid as written before issue 13 (every segment by the general formula)."""
+    area = 0.0
+    moment = 0.0
+    ck = c0
+    for k in range(4):
+        a, b = w[k], w[k + 1]
+        ab = a + b
+        if ab > 0.0:
+            if use_max:
+                s = a / ab
+                s2 = s * s
+                s3 = s2 * s
+                part = a * (s - 0.5 * s2) + 0.5 * b * (1.0 - s2)
+                first = a * (0.5 * s2 - s3 / 3.0) + b * (1.0 - s3) / 3.0
+            else:
+                part = 0.5 * ab
+                first = a / 6.0 + b / 3.0
+            area += part
+            moment += ck * part + h * first
+        ck += h
+    return moment / area if area > 0.0 else c0 + 4 * h
+
+
+@pytest.mark.parametrize("aggregation", ["max", "sum"])
+def test_online_mamdani_equals_the_general_formula_bit_for_bit(
+    ilccfi: IndependentFuzzyRegulator, aggregation: Aggregation
+) -> None:
+    # The online path takes shortcuts (a cell's consequents from a table, closed forms for a
+    # segment with a zero end); they must not change a bit against the plain computation.
+    rng = np.random.default_rng(11)
+    system = MamdaniSystem(ilccfi.position, 0.1, 0.9, aggregation)
+    h = 0.8 / 4
+    x = rng.uniform(0.0, 1.2, (4000, 2))
+    x[::5] = rng.integers(0, 5, (800, 2)) / 4  # on the peaks: zero memberships
+    table = ilccfi.position.table
+    for x1, x2 in x.tolist():
+        w = [0.0] * 5
+        (i, f), (j, g) = active_sets(x1, 1.0), active_sets(x2, 1.0)
+        for label, strength in (
+            (table[i, j], (1.0 - f) * (1.0 - g)),
+            (table[i, j + 1], (1.0 - f) * g),
+            (table[i + 1, j], f * (1.0 - g)),
+            (table[i + 1, j + 1], f * g),
+        ):
+            if aggregation == "max":
+                w[label] = max(w[label], strength)
+            else:
+                w[label] += strength
+        expected = reference_centroid_one(w, 0.1, h, aggregation == "max")
+        assert system.evaluate_one([x1, x2], [1.0, 1.0]) == expected
+
+
+def test_online_sugeno_equals_the_sum_over_all_rules_bit_for_bit(
+    ilccfu: UnifiedFuzzyRegulator,
+) -> None:
+    # evaluate_one sums only the rules that can fire in the inputs' cell; the others would add
+    # exactly 0, so the result must equal the sum over all rules to the bit.
+    rng = np.random.default_rng(12)
+    system = ilccfu.with_universes(np.ones(5))._system
+    ante = ilccfu.rules.antecedents
+    constants = system.constants.tolist()
+    x = rng.uniform(0.0, 1.2, (4000, 5))
+    x[::5] = rng.integers(0, 5, (800, 5)) / 4
+    for row in x.tolist():
+        mu = [[0.0] * 5 for _ in range(5)]
+        for k, v in enumerate(row):
+            i, f = active_sets(v, 1.0)
+            mu[k][i], mu[k][i + 1] = 1.0 - f, f
+        num = den = 0.0
+        for labels, c in zip(ante.tolist(), constants, strict=True):
+            w = 1.0
+            for i, label in enumerate(labels):
+                if label >= 0:
+                    w *= mu[i][label]
+            num += w * c
+            den += w
+        expected = (0.9, True) if den == 0.0 else (num / den, False)
+        assert system.evaluate_one(row, [1.0] * 5) == expected

@@ -193,3 +193,50 @@ def test_r1_surrogate_design_truncation_is_exact_and_converges_on_zoh_plant() ->
     # each frequency is learnt by |1 − (1 − ρ) cos(ω/2) e^{−iω/2}| ≈ ρ at low frequency
     assert rms[1] < 0.3 * rms[0] and rms[2] < 0.3 * rms[1]
     np.testing.assert_allclose(rms, rms_full, rtol=1e-9)
+
+
+def reference_truncated(
+    loop: DiscreteLoop, n_e: int, p: int, eps: np.ndarray, Js: np.ndarray, thetas: np.ndarray
+) -> np.ndarray:
+    """The truncated learner as it was written before issue 13: fresh arrays and ``@``."""
+    from scipy.linalg import lapack
+
+    A, B, CA, CB = loop.A, loop.B, loop.C @ loop.A, loop.C @ loop.B
+    w = n_e - 1
+    V = np.zeros((loop.n_states, w))
+    head = 0
+    rows = []
+    for e, Jk, th in zip(eps, Js, thetas, strict=True):
+        rhs = np.zeros((p, w + 1))
+        rhs[:, :w] = Jk @ (CA @ V)
+        rhs[:, w] = (th - 1.0) * e
+        H = Jk @ CB
+        if p == H.shape[1]:
+            _, _, W, _ = lapack.dgesv(H, rhs)
+        else:
+            qr, tau, _, _ = lapack.dgeqrf(H.T)
+            y, _ = lapack.dtrtrs(qr[:p], rhs, lower=0, trans=1)
+            Q, _, _ = lapack.dorgqr(qr, tau)
+            W = Q @ y
+        rows.append(W[:, w] - W[:, :w].sum(axis=1))
+        if w:
+            V[:] = A @ V - B @ W[:, :w]
+            V[:, head] = B @ W[:, w]
+            head = (head + 1) % w
+            np.copyto(V, 0.0, where=np.abs(V) < 1e-250)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("n_e", [1, 2, 30, 60])
+@pytest.mark.parametrize("p", [5, 6])
+@pytest.mark.parametrize("name", list(LOOPS))
+def test_truncated_learner_fast_path_equals_the_plain_reference_bit_for_bit(
+    name: str, p: int, n_e: int
+) -> None:
+    # The work arrays, out= products, ndarray.dot and the in-place LU of the per-sample path
+    # must not change a bit of Δr (issue 13, target 5), flushed subnormals included.
+    loop = LOOPS[name]()
+    eps, Js, thetas = schedule(40 + p, 90, p)
+    eps[50:] *= 1e-200  # small states reach the flush threshold
+    fast = run(TruncatedLearner(loop, n_e, p), eps, Js, thetas)
+    assert np.array_equal(fast, reference_truncated(loop, n_e, p, eps, Js, thetas))
