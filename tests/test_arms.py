@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -15,6 +17,7 @@ from ilccf_cli.config import load_experiment
 from ilccf_cli.config._load import resolve_urdf
 from ilccf_cli.errors import InputError
 from ilccf_cli.path import circle_from, contour_task, solve_pose
+from ilccf_cli.report._timing import TimingInputs, _sample_work
 from ilccf_cli.robot import Robot, load_arm
 from ilccf_cli.simulation._measurement import IdealMeasurement
 from ilccf_cli.simulation._plant import Plant
@@ -82,6 +85,23 @@ def test_plant_runs_an_arm_with_continuous_joints_and_holds_a_pose() -> None:
     r = np.tile(q0 + 0.01, (200, 1))
     out = Plant(robot, robot, kp, kd, 1e-3).run(r, q0, np.zeros(6), IdealMeasurement())
     assert np.all(np.isfinite(out.q)) and np.allclose(out.q[-1], q0 + 0.01, atol=1e-3)
+
+
+def test_check_timing_servo_gives_pinocchio_the_configuration_of_continuous_joints() -> None:
+    # The timed servo is the plant's: RNEA on (cos, sin) of a continuous joint, not its angle.
+    model, _ = load_arm(urdf(KINOVA))
+    robot = Robot(model, "j2s6s200_end_effector")
+    q = np.tile(np.array([7.0, 2.0, 3.0, -8.0, 2.5, 0.3]), (3, 1))
+    kp, kd = np.full(6, 400.0), np.full(6, 40.0)
+    task = SimpleNamespace(held=(), local=False, error=None)  # the servo needs none of them
+    regulator = SimpleNamespace(evaluate_one=None)
+    fields: list[Any] = [robot, robot, task, None, regulator, q, 0 * q, q[:2] + 0.01, kp, kd]
+    inputs = TimingInputs(*fields)
+    servo = _sample_work(inputs, np.zeros((2, 6)))[3]
+    servo(0)  # raised ValueError (9 coordinates expected, 6 given) before
+    u = kp * ((q[1] + 0.01) - q[1]) - kd * np.zeros(6)  # the servo's u = Kp (r - q) - Kd qdot
+    expected = pin.rnea(model, model.createData(), robot.configuration(q[1]), np.zeros(6), u)
+    assert np.array_equal(robot.data.tau, expected)
 
 
 def test_mimic_joint_whose_leader_moves_is_refused_by_name() -> None:

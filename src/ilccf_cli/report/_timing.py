@@ -147,6 +147,7 @@ def _sample_work(
     model_n, data_n = inp.nominal_robot.model, inp.nominal_robot.data
     ticks = inp.servo_ticks
     rnea = pin.rnea
+    conf_n = inp.nominal_robot.configuration if inp.nominal_robot.continuous else None
 
     s_desired, axes = inp.s_desired, inp.axes
     n_held = len(task.held)
@@ -197,8 +198,9 @@ def _sample_work(
         # The servo of the next sample reads the state measured at k + 1 and the command r(k + 1).
         q, v = y[k + 1], qdot[k + 1]
         rk = r[min(k + 1, len(r) - 1)]
+        x = q if conf_n is None else conf_n(q)  # pinocchio's configuration (continuous joints)
         for _ in range(ticks):
-            rnea(model_n, data_n, q, v, kp * (rk - q) - kd * v)
+            rnea(model_n, data_n, x, v, kp * (rk - q) - kd * v)
 
     return eps_J, theta_of, learn, servo
 
