@@ -25,6 +25,8 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -50,43 +52,79 @@ def line(what: str, value: float, unit: str, goal: str, met: bool) -> None:
     print(f"  {what:<52} {value:9.3f} {unit:<4} goal {goal:<10} {'met' if met else 'NOT met'}")
 
 
-def cold_learn(repeats: int) -> None:
-    robot_time = 7 * 1.792
-    print("1. learn Case 1 (7 executions, robot time 12.544 s)")
+@contextmanager
+def path_cache(state: str) -> Iterator[None]:
+    """The path cache (``simulation/_path_cache.py``) ``off`` (ILCCF_NO_CACHE: every run solves
+    the IK, as a first run does) or ``warm`` (a folder of its own, filled by one run first)."""
+    saved = {key: os.environ.get(key) for key in ("ILCCF_NO_CACHE", "ILCCF_CACHE_DIR")}
     with tempfile.TemporaryDirectory() as folder:
-        times = [
-            wall([*ILCCF, "learn", str(CASE1), "-o", f"{folder}/r.h5", "--force"])
-            for _ in range(repeats)
-        ]
-    cold = float(np.median(times))
-    line("fresh process, ratio to robot time", robot_time / cold, "x", ">= 20", cold <= 0.627)
+        if state == "off":
+            os.environ["ILCCF_NO_CACHE"] = "1"
+        else:
+            os.environ.pop("ILCCF_NO_CACHE", None)
+            os.environ["ILCCF_CACHE_DIR"] = folder
+            wall([*ILCCF, "validate", str(CASE1)])
+        try:
+            yield
+        finally:
+            for key, value in saved.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+
+
+def cold_learn(repeats: int) -> None:
     from typer.testing import CliRunner
 
     from ilccf_cli.cli import app
 
+    robot_time = 7 * 1.792
+    print("1. learn Case 1 (7 executions, robot time 12.544 s)")
     runner = CliRunner()
-    times = []
-    with tempfile.TemporaryDirectory() as folder:
-        for _ in range(repeats):
-            t = time.perf_counter()
-            result = runner.invoke(app, ["learn", str(CASE1), "-o", f"{folder}/r.h5", "--force"])
-            times.append(time.perf_counter() - t)
-            assert result.exit_code == 0, result.output
-    warm = float(np.median(times))
-    line("in-process (set-up + HDF5), ratio", robot_time / warm, "x", ">= 40", warm <= 0.3136)
+    for state in ("off", "warm"):
+        with path_cache(state), tempfile.TemporaryDirectory() as folder:
+            out = f"{folder}/r.h5"
+            cold = float(
+                np.median(
+                    [
+                        wall([*ILCCF, "learn", str(CASE1), "-o", out, "--force"])
+                        for _ in range(repeats)
+                    ]
+                )
+            )
+            times = []
+            for _ in range(repeats):
+                t = time.perf_counter()
+                result = runner.invoke(app, ["learn", str(CASE1), "-o", out, "--force"])
+                times.append(time.perf_counter() - t)
+                assert result.exit_code == 0, result.output
+        warm = float(np.median(times))
+        line(
+            f"fresh process, ratio (path cache {state})",
+            robot_time / cold,
+            "x",
+            ">= 20",
+            cold <= 0.627,
+        )
+        line(
+            f"in-process, set-up + HDF5, ratio (cache {state})",
+            robot_time / warm,
+            "x",
+            ">= 40",
+            warm <= 0.3136,
+        )
 
 
 def start_up(repeats: int) -> None:
     print("2. start-up (fresh process)")
     for args in (["--help"], ["--version"], ["schema"], ["validate", str(CASE1)]):
-        t = float(np.median([wall([*ILCCF, *args]) for _ in range(repeats)]))
-        line(
-            f"ilccf {' '.join(a if '/' not in a else Path(a).name for a in args)}",
-            t,
-            "s",
-            "<= 0.25",
-            t <= 0.25,
-        )
+        for state in ("off", "warm") if args[0] == "validate" else ("off",):
+            with path_cache(state):
+                t = float(np.median([wall([*ILCCF, *args]) for _ in range(repeats)]))
+            name = " ".join(a if "/" not in a else Path(a).name for a in args)
+            suffix = f" (path cache {state})" if args[0] == "validate" else ""
+            line(f"ilccf {name}{suffix}", t, "s", "<= 0.25", t <= 0.25)
 
 
 #: Section 3's experiments: fixed rho, ILCCfi and ILCCfu, with the robust design (six
