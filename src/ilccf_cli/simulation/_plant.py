@@ -216,26 +216,8 @@ class Plant:
     ) -> PlantResponse:
         """The readable reference of :meth:`run`: the same signals, bit for bit, more slowly.
 
-        Called like :meth:`run` (the measurement reset by the caller); it reads the learning
+        Called like :meth:`run`, with the same parameters and errors; it reads the learning
         measurement sample by sample (``measurement.position``) inside the loop.
-
-        Parameters
-        ----------
-        r : ndarray, shape (T, m)
-            Commands, rad.
-        q0 : ndarray, shape (m,)
-            Initial joint positions, rad.
-        v0 : ndarray, shape (m,)
-            Initial joint velocities, rad/s.
-        measurement : Measurement
-            The measurement stage (reset by the caller for this execution).
-        on_sample : callable, optional
-            Called with k every 64 samples (progress display).
-
-        Raises
-        ------
-        DivergenceError
-            A joint state that is not finite or a joint outside its limits, naming the sample.
         """
         T, m = r.shape
         model_t = self.true_robot.model
