@@ -254,7 +254,7 @@ class FilteredLearner:
             g = self._g[lo - i + h : hi - i + h]
             theta = g.dot(self._Th[lo:hi]) / g.sum()
         self._rows += 1
-        return self._inner._step(e, self._Js[i], theta)  # float rows of shapes (p,), (p, m)
+        return self._inner.step_unchecked(e, self._Js[i], theta)  # float rows (p,), (p, m), (p,)
 
     def step(self, eps: ArrayLike, J: ArrayLike, theta: ArrayLike) -> FloatArray | None:
         """Take ε(k+1) (p,), J(k+1) (p, m), diag Θ(k+1) (p,); return Δr(k − lag) (m,) or None."""

@@ -210,12 +210,12 @@ class TruncatedLearner(_OnlineBase):
         ndarray, shape (m,)
             ``Δr(k)`` (rad), block row ``k`` of ``L_Ne ε``.
         """
-        return self._step(*self._inputs(eps, J, theta))
+        return self.step_unchecked(*self._inputs(eps, J, theta))
 
-    def _step(
+    def step_unchecked(
         self, e: NDArray[np.float64], Jk: NDArray[np.float64], th: NDArray[np.float64]
     ) -> NDArray[np.float64]:
-        """:meth:`step` on float arrays of the right shapes (checked by the caller)."""
+        """:meth:`step` on float arrays e (p,), Jk (p, m), th (p,), for a caller that made them."""
         w, V, rhs = self._w, self._V, self._rhs
         np.matmul(Jk, self._CA.dot(V, out=self._CAV), out=self._rhs_open)
         np.multiply(th - 1.0, e, out=self._rhs_new)
