@@ -1,7 +1,9 @@
 """Real SIGINT and SIGTERM sent to `ilccf learn` subprocesses at seeded random moments.
 
-Each trial starts a short learning run (T = 896, eight iterations, about 3 s in all with start-up)
-and sends one signal, or two in quick succession, at a random moment from start-up to the end.
+Each trial starts a short learning run (T = 896, eight iterations, about 1 s in all with start-up
+here) and sends one signal, or two in quick succession, at a random moment from start-up to the
+end: the moments are fractions of the run's own duration, measured once without a signal, so that
+the trials keep landing inside the run however fast it gets.
 Claims checked for every trial:
 
 - one signal: exit 128 + signal number (or 0 if the run had already ended), one `error:` line on
@@ -86,11 +88,24 @@ def check_stderr(stderr: str) -> None:
     assert len(lines) == 1 and lines[0].startswith("error: interrupted"), stderr
 
 
+@pytest.fixture(scope="module")
+def run_seconds(tmp_path_factory: pytest.TempPathFactory) -> float:
+    """Wall time of the trial's run without a signal (start-up included), s."""
+    folder = tmp_path_factory.mktemp("unsignalled")
+    start = time.monotonic()
+    result = trial(folder, [], [])
+    elapsed = time.monotonic() - start
+    assert result["code"] == 0 and check_file(result["out"], one_signal=True) == "complete", result
+    return elapsed
+
+
 @pytest.mark.parametrize("number", range(TRIALS))
-def test_one_signal_stops_the_run_at_a_safe_point(tmp_path: Path, number: int) -> None:
+def test_one_signal_stops_the_run_at_a_safe_point(
+    tmp_path: Path, number: int, run_seconds: float
+) -> None:
     rng = random.Random(1000 + number)
     signum = rng.choice([signal.SIGINT, signal.SIGTERM])
-    result = trial(tmp_path, [rng.uniform(0.15, 2.4)], [signum])
+    result = trial(tmp_path, [max(0.15, rng.uniform(0.05, 0.95) * run_seconds)], [signum])
     status = check_file(result["out"], one_signal=True)  # type: ignore[arg-type]
     if result["sent"] == 0 or (result["code"] == 0 and status == "complete"):
         # Not counted as a signal sent: the process had ended, or was in os._exit (poll() said
@@ -104,10 +119,10 @@ def test_one_signal_stops_the_run_at_a_safe_point(tmp_path: Path, number: int) -
 
 @pytest.mark.parametrize("number", range(max(1, TRIALS // 2)))
 def test_a_second_signal_stops_at_once_and_leaves_a_readable_file(
-    tmp_path: Path, number: int
+    tmp_path: Path, number: int, run_seconds: float
 ) -> None:
     rng = random.Random(2000 + number)
-    first = rng.uniform(1.0, 2.2)  # mostly while executions are being written
+    first = rng.uniform(0.4, 0.9) * run_seconds  # mostly while executions are being written
     result = trial(tmp_path, [first, first + rng.uniform(0.0, 0.02)], [signal.SIGINT] * 2)
     if result["sent"] < 2 or result["code"] == 0:
         pytest.skip("the run ended before the second signal")

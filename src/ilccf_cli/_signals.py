@@ -46,6 +46,7 @@ class Interrupts:
         self._deferred = 0
         self._hard_stop: Callable[[], str] | None = None
         self._cleanups: list[Callable[[], None]] = []
+        self._leaving = False
 
     def install(self) -> None:
         """Take over SIGINT and SIGTERM (main thread only; elsewhere Python's defaults stay)."""
@@ -74,8 +75,11 @@ class Interrupts:
     def reset(self) -> None:
         """Forget a recorded signal (a new command in the same process)."""
         self.signum, self.count = None, 0
+        self._leaving = False
 
     def _handler(self, signum: int, frame: FrameType | None) -> None:
+        if self._leaving:
+            return  # the stop is under way and has said so (leaving, stop_now)
         self.count += 1
         if self.signum is None:
             self.signum = signum
@@ -85,6 +89,7 @@ class Interrupts:
 
     def stop_now(self, signum: int) -> None:
         """Leave at once: run the registered hook, print one line, exit 128 + signum."""
+        self._leaving = True  # a further signal must not print a second line
         try:  # a third signal must not interrupt this (it would print a second line)
             signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
         except (AttributeError, OSError, ValueError):
@@ -113,6 +118,17 @@ class Interrupts:
             os.write(2, line.encode())
         finally:
             os._exit(128 + signum)
+
+    def leaving(self) -> None:
+        """An interrupted command is saying so and leaving: later signals are ignored.
+
+        Its one line names what was kept; a second signal from here on would print a second
+        line ("interrupted again") for a stop that is already happening. The process leaves with
+        the first signal's exit code (the console script's ``os._exit``). A flag, not a signal
+        mask: the kernel may deliver a signal to any thread that does not block it, and Python
+        runs its handler in the main thread whichever thread took it.
+        """
+        self._leaving = True
 
     def check(self) -> None:
         """Raise :class:`Interrupted` if a signal has arrived (call at safe points)."""

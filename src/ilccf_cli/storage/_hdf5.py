@@ -151,6 +151,7 @@ class RunWriter:
         self._busy = False  # inside an HDF5 call: a signal handler must not touch the file
         self._closed = False
         self._tmp = file.with_name(f".{file.name}.{os.getpid()}.part")
+        self._renamed = False  # the temporary file took the final name (first execution done)
         header = sum(np.asarray(v).nbytes for v in path_group.values() if hasattr(v, "nbytes"))
         header += sum(len(str(v)) for v in attrs.values())
         try:
@@ -249,6 +250,7 @@ class RunWriter:
         self._h5.flush()
         if self.count == 0:
             os.replace(self._tmp, self.file)  # the open file goes on under its final name
+            self._renamed = True
         self.count += 1
 
     def _scales(self, group: h5py.Group) -> None:
@@ -356,22 +358,23 @@ class RunWriter:
         left as a kill would leave it (readable, every completed execution intact, status
         ``running``); before the first execution the temporary file is removed.
         """
-        if self._closed:
-            return f"{self.file} as written"
-        if self.count == 0:
+        if not self._renamed:  # no execution complete (or being discarded): leave nothing
             self._closed = True
             self._tmp.unlink(missing_ok=True)
             return "no execution completed, no file written"
+        kept = max(self.count, 1)  # renamed after the first execution's flush: it is complete
+        if self._closed:
+            return f"{self.file} as written"
         if self._busy:
             self._closed = True
-            return f"kept {self.count} completed execution(s) in {self.file} (status 'running')"
+            return f"kept {kept} completed execution(s) in {self.file} (status 'running')"
         try:
             self._h5.attrs["status"] = "interrupted"
             self._h5.attrs["message"] = "interrupted twice: stopped at once"
         except Exception:  # noqa: BLE001, S110
             pass
         self._close()
-        return f"kept {self.count} completed execution(s) in {self.file}"
+        return f"kept {kept} completed execution(s) in {self.file}"
 
     def set_root(self, key: str, value: Any) -> None:
         """Set a root attribute (for values known only once the run has started)."""
