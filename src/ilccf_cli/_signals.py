@@ -89,11 +89,7 @@ class Interrupts:
 
     def stop_now(self, signum: int) -> None:
         """Leave at once: run the registered hook, print one line, exit 128 + signum."""
-        self._leaving = True  # a further signal must not print a second line
-        try:  # a third signal must not interrupt this (it would print a second line)
-            signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
-        except (AttributeError, OSError, ValueError):
-            pass
+        self._leaving = True  # a further signal must not print a second line (see leaving)
         name = signal.Signals(signum).name
         again = " again" if self.count > 1 else ""
         detail = ""

@@ -158,7 +158,7 @@ def handle_errors(func: Callable[P, R]) -> Callable[P, R]:
         except KeyboardInterrupt as exc:
             if _state["debug"]:
                 raise
-            INTERRUPTS.leaving()  # one line: a second signal now waits for the exit
+            INTERRUPTS.leaving()  # one line: a signal from now on is ignored
             signum = int(getattr(exc, "signum", signal.SIGINT))
             detail = getattr(exc, "detail", "")
             name = signal.Signals(signum).name
