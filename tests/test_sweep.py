@@ -233,18 +233,14 @@ def test_sweep_metrics_are_bit_identical_to_learn_with_the_same_overrides(
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="found at the end of the round, not yet fixed: after the merge of the reliability, "
-    "throughput and local-divergence work, a resumed sweep's table differs from an uninterrupted "
-    "one in some column (the rows of the points run before the kill match)",
-)
 def test_killed_sweep_resumes_to_the_uninterrupted_table_without_rerunning_a_point(
     tiny_sweep: tuple[Path, Path, str], tmp_path: Path
 ) -> None:
     file, uninterrupted, _ = tiny_sweep
     folder = tmp_path / "out"
-    proc = ilccf("sweep", str(file), "-d", str(folder), "--workers", "1")
+    # --keep-runs as in the uninterrupted sweep: the table's run_file column says where each
+    # point's run file is kept, so both tables must be made with the same option
+    proc = ilccf("sweep", str(file), "-d", str(folder), "--workers", "1", "--keep-runs")
     deadline = time.monotonic() + 240
     killed: list[dict] = []
     while time.monotonic() < deadline and proc.poll() is None:
@@ -259,7 +255,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table_without_rerunning_a_poi
     killed = read_table(folder)  # the table as the kill left it: whole, readable
     print(f"killed with {len(killed)} of 4 points in the table")
 
-    out = " ".join(sweep(file, folder, "--workers", "2").split())
+    out = " ".join(sweep(file, folder, "--workers", "2", "--keep-runs").split())
     assert f"resuming: {len(killed)} of 4 point(s) already in" in out
     assert f"ran {4 - len(killed)} in" in out
     final = read_table(folder)
