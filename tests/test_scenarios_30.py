@@ -318,9 +318,12 @@ REPLAYS = 20
 def _replays(standard_runs: dict[str, Path], name: str) -> tuple[list, list, float]:
     """Iteration 30's command of run ``name`` executed REPLAYS times, learning off.
 
-    Every replay starts at rest on the path start and draws the measurement noise afresh (the
-    noise clock runs on, as in a run). Returns the measured and true position contour errors of
-    each replay and the run's local-divergence floor (mm).
+    Every replay starts at rest on the path start and draws the noise afresh (the noise clock
+    runs on, as in a run; with the generator advanced by 30 executions a replay is the run's
+    execution 30, bit for bit). In Cases 5 and 6 the noise reaches the servo's feedback too, so
+    the true error differs between replays (benchmarks/frozen_replay_m2.py). Returns the
+    measured and true position contour errors of each replay and the run's local-divergence
+    floor (mm).
     """
     from ilccf_cli.config import load_experiment
     from ilccf_cli.experiment import measured_errors as _measured_errors
@@ -361,8 +364,10 @@ def _replays(standard_runs: dict[str, Path], name: str) -> tuple[list, list, flo
             "case6_ilccfi_noisy_30",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="under the final design (boundary zones) M2 flags 78 samples = 4.4 % of T "
-                "on the frozen replay of Case 6 (1.2 % / 0 on the code before); not met",
+                reason="not met: M2 flags 78 samples (4.4 % of T) at replay 19. The servo's noisy "
+                "feedback makes the true error differ between replays (up to 2.6x the floor at "
+                "k = 1315); over 100 replays 4 % of them exceed 2 % (6 % with the command of "
+                "851a5cc, whose first 20 were clean by chance). docs/results.md",
             ),
         ),
     ],
@@ -370,9 +375,12 @@ def _replays(standard_runs: dict[str, Path], name: str) -> tuple[list, list, flo
 def test_a_frozen_command_replayed_20_times_is_flagged_by_m2_on_at_most_2_percent_of_T(
     standard_runs: dict[str, Path], name: str
 ) -> None:
-    # No learning: whatever a definition flags here is noise. M2 stays within the target on every
-    # replay; the old count (measured error above twice its best so far and above the floor)
-    # flags more than 2 % of T within a few replays (23 % after 20, issue 21): it measured noise.
+    # No learning: whatever a definition flags here is noise. The target is that M2 stays within
+    # 2 % of T on every replay; the old count (measured error above twice its best so far and
+    # above the floor) flags more than 2 % within a few replays (23 % after 20, issue 21). This
+    # seed's 20 replays are a sample: over 100, M2 exceeds 2 % in 1 % (Case 5) and 4 % (Case 6)
+    # of the replays, as the noise through the servo moves the true error itself (docs/results.md,
+    # "M2 on a frozen command").
     measured, true, floor = _replays(standard_runs, name)
     T = measured[0].size
     flags = local_divergence_history(measured, true, floor)
