@@ -11,6 +11,8 @@ measurement noise is drawn afresh and its clock runs on, as in a run), and print
   plant are the same: only the noise in the servo's feedback can move it);
 - with ``--servo-exact``: the same replays with the servo fed the true state (the noise then
   reaches the learning measurement only): the minimal case that separates the two noise paths;
+- with ``--random-clock``: every replay's noise clock drawn at random (the sinusoids of w(t)
+  repeat exactly every 25 executions of 1.792 s): exchangeable replays;
 - with ``--null``: M2 on pure noise shaped as the learning measurement shapes it (white noise
   through the run's low-pass filter, the length of a 2-D error vector), at several RMS levels
   against 2× the floor: the false-alarm rate of the rule itself, per sample and per execution.
@@ -54,7 +56,7 @@ def commit() -> str:
 
 
 def replays(
-    run_file: Path, iteration: int, n: int, servo_exact: bool
+    run_file: Path, iteration: int, n: int, servo_exact: bool, random_clock: bool = False
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Measured and true position contour errors (n, T) of n frozen replays, and the floor."""
     with h5py.File(run_file, "r") as h5:
@@ -71,8 +73,11 @@ def replays(
     measurement = build_measurement(stages, m, scenario.ts, scenario.servo_ticks, config.seed)
     plant = make_plant(scenario, config.simulation.substeps, config.simulation.engine)
     measured, true = [], []
-    for _ in range(n):
+    clocks = np.random.default_rng(123).uniform(0.0, 1000.0, n)
+    for i in range(n):
         q0, v0 = scenario.path.q[0].copy(), np.zeros(m)
+        if random_clock:
+            measurement.next_clock = float(clocks[i])  # type: ignore[attr-defined]
         measurement.reset(q0, v0, T)
         response = plant.run(r, q0, v0, measurement, None)
         measured.append(measured_errors(scenario, response.y, False)[2])
@@ -167,6 +172,7 @@ def main() -> None:
     parser.add_argument(
         "--servo-exact", action="store_true", help="also replay with the servo fed the true state"
     )
+    parser.add_argument("--random-clock", action="store_true", help="also: random noise clocks")
     parser.add_argument("--null", action="store_true", help="M2 on pure noise (module doc)")
     args = parser.parse_args()
     print(f"commit {commit()}; load {os.getloadavg()[0]:.2f}")
@@ -182,6 +188,11 @@ def main() -> None:
         describe("as configured", *replays(run_file, args.iteration, args.replays, False))
         if args.servo_exact:
             describe("servo exact", *replays(run_file, args.iteration, args.replays, True))
+        if args.random_clock:
+            describe(
+                "random noise clock",
+                *replays(run_file, args.iteration, args.replays, False, random_clock=True),
+            )
 
 
 if __name__ == "__main__":
