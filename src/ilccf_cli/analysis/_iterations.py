@@ -40,7 +40,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import lfilter
 
 from ilccf_cli.config import ExperimentConfig, MeasurementConfig
 from ilccf_cli.designs import Design, LearningStep
@@ -86,6 +85,8 @@ def through_loops(joints: list[JointLearning], u: FloatArray) -> FloatArray:
     From rest (u before k = 0 is zero); the first of each joint's true loops (the mean
     diag(M⁻¹M̂) along the path when the model error is a range).
     """
+    from scipy.signal import lfilter  # noqa: PLC0415  (scipy.signal: seconds of import)
+
     out = np.empty_like(u)
     for i, joint in enumerate(joints):
         H = joint.plants[0]
