@@ -130,3 +130,61 @@ def test_a_second_signal_stops_at_once_and_leaves_a_readable_file(
     check_stderr(str(result["stderr"]))
     check_file(result["out"], one_signal=False)  # type: ignore[arg-type]
     assert not [name for name in result["left"] if name.endswith(".part")], result  # type: ignore[union-attr]
+
+
+STOP_WHILE_OPENING = """
+import os, signal, sys
+from pathlib import Path
+
+import numpy as np
+
+from ilccf_cli._signals import INTERRUPTS
+from ilccf_cli.storage import RunWriter
+from ilccf_cli.storage import _hdf5
+
+file, where = Path(sys.argv[1]), sys.argv[2]
+path = {"t": np.arange(4) * 1e-3}
+if where == "reopen":  # an existing run (step's loop adds to a copy of it)
+    RunWriter(file, {}, path, commit="finish").finish("stepping")
+
+
+def second_signal(original):
+    def patched(self, *args):
+        os.kill(os.getpid(), signal.SIGINT)  # the second signal: a stop at once, here
+        return original(self, *args)
+
+    return patched
+
+
+name = "_write_header" if where == "new" else "_check_space"
+setattr(_hdf5.RunWriter, name, second_signal(getattr(_hdf5.RunWriter, name)))
+INTERRUPTS.install()
+with INTERRUPTS.deferred(lambda: "the runs that ended before are complete"):
+    os.kill(os.getpid(), signal.SIGINT)  # the first signal waits for a safe point
+    if where == "new":
+        RunWriter(file, {}, path)
+    else:
+        RunWriter.reopen(file)
+print("not stopped")
+"""
+
+
+@pytest.mark.parametrize("where", ["new", "reopen"])
+def test_a_stop_at_once_while_a_run_file_is_being_opened_leaves_no_part_file(
+    tmp_path: Path, where: str
+) -> None:
+    # Deterministic: the second signal lands inside the writer's constructor, before the run
+    # has hooked the writer's abandon (learn), or while step's copy of the run is being made.
+    file = tmp_path / "run.h5"
+    done = subprocess.run(
+        [sys.executable, "-c", STOP_WHILE_OPENING, str(file), where],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 130, done.stdout + done.stderr
+    assert "stopped at once" in done.stderr and "not stopped" not in done.stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ([] if where == "new" else ["run.h5"])
+    if where == "reopen":  # the run as it was before the copy: readable, its status kept
+        with h5py.File(file, "r") as h5:
+            assert h5.attrs["status"] == "stepping" and len(h5["executions"]) == 0

@@ -148,10 +148,23 @@ class Interrupts:
     @contextmanager
     def cleanup(self, action: Callable[[], None]) -> Iterator[None]:
         """Within the block, a stop at once also runs ``action`` (removing a lock file, say)."""
-        self._cleanups.append(action)
+        self.add_cleanup(action)
         try:
             yield
         finally:
+            self.drop_cleanup(action)
+
+    def add_cleanup(self, action: Callable[[], None]) -> None:
+        """From now until :meth:`drop_cleanup`, a stop at once also runs ``action``.
+
+        For an object whose cleanup does not follow a block (a run writer's temporary file lives
+        from the writer's creation until its first execution or its commit).
+        """
+        self._cleanups.append(action)
+
+    def drop_cleanup(self, action: Callable[[], None]) -> None:
+        """Forget ``action`` (registered with :meth:`add_cleanup`; nothing if it is not there)."""
+        if action in self._cleanups:
             self._cleanups.remove(action)
 
     @contextmanager

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ilccf_cli import __version__
+from ilccf_cli._signals import INTERRUPTS
 from ilccf_cli.errors import InputError, StorageError
 from ilccf_cli.storage._claim import writer_of
 from ilccf_cli.storage._files import check_name_length, remove_stale
@@ -178,9 +179,11 @@ class RunWriter:
             raise StorageError(
                 f"{file}: cannot write the run file ({_reason(exc)}); no file written"
             ) from None
+        INTERRUPTS.add_cleanup(self._drop_tmp)  # a stop at once before the rename: no .part
         try:
             self._h5 = h5py.File(self._tmp, "w")
         except OSError as exc:
+            self._remove_tmp()
             raise InputError(
                 f"{file}: cannot create the run file ({exc.strerror or exc})"
             ) from None
@@ -190,7 +193,7 @@ class RunWriter:
         except OSError as exc:  # inside HDF5: do not close a file it failed to write
             _FAILED.append(self._h5)
             self._closed = True
-            self._tmp.unlink(missing_ok=True)
+            self._remove_tmp()
             raise StorageError(
                 f"{file}: cannot write the run file ({_reason(exc)}); no file written"
             ) from None
@@ -270,6 +273,7 @@ class RunWriter:
         if self.count == 0 and not self._at_finish:
             os.replace(self._tmp, self.file)  # the open file goes on under its final name
             self._renamed = True
+            INTERRUPTS.drop_cleanup(self._drop_tmp)
         self.count += 1
 
     def _scales(self, group: h5py.Group) -> None:
@@ -367,7 +371,7 @@ class RunWriter:
             else:
                 _FAILED.append(self._h5)
                 self._closed = True
-                self._tmp.unlink(missing_ok=True)
+                self._remove_tmp()
             return f"{self.file} is unchanged"
         if self.count == 0:
             if whole:
@@ -375,7 +379,7 @@ class RunWriter:
             else:
                 _FAILED.append(self._h5)
                 self._closed = True
-                self._tmp.unlink(missing_ok=True)
+                self._remove_tmp()
             return "no execution completed, no file written"
         if not whole:
             _FAILED.append(self._h5)
@@ -415,7 +419,7 @@ class RunWriter:
         """
         if not self._renamed:  # no execution complete (or being discarded): leave nothing
             self._closed = True
-            self._tmp.unlink(missing_ok=True)
+            self._remove_tmp()
             return "no execution completed, no file written"
         kept = max(self.count, 1)  # renamed after the first execution's flush: it is complete
         if self._closed:
@@ -467,11 +471,12 @@ class RunWriter:
             try:
                 os.replace(self._tmp, self.file)
             except OSError as exc:
-                self._tmp.unlink(missing_ok=True)
+                self._remove_tmp()
                 raise StorageError(
                     f"{self.file}: cannot replace the run file ({_reason(exc)}); it is unchanged"
                 ) from None
             self._renamed = True
+            INTERRUPTS.drop_cleanup(self._drop_tmp)
         return True
 
     @classmethod
@@ -489,13 +494,14 @@ class RunWriter:
         self._closed = False
         self._renamed = False
         self._tmp = self.file.with_name(f".{self.file.name}.{os.getpid()}.part")
+        INTERRUPTS.add_cleanup(self._drop_tmp)  # a stop at once leaves the run as it was
         try:
             shutil.copyfile(self.file, self._tmp)
             self._check_space(self._tmp.stat().st_size)
             self._h5 = h5py.File(self._tmp, "r+")
         except OSError as exc:
             self._closed = True
-            self._tmp.unlink(missing_ok=True)
+            self._remove_tmp()
             raise StorageError(
                 f"{file}: cannot add to the run file ({_reason(exc)}); it is unchanged"
             ) from None
@@ -505,7 +511,16 @@ class RunWriter:
     def discard(self) -> None:
         """Close and delete the temporary file (nothing was written)."""
         self._close()
+        self._remove_tmp()
+
+    def _drop_tmp(self) -> None:
+        """On a stop at once: delete the temporary file while it has not become the run file."""
+        if not self._renamed:
+            self._tmp.unlink(missing_ok=True)
+
+    def _remove_tmp(self) -> None:
         self._tmp.unlink(missing_ok=True)
+        INTERRUPTS.drop_cleanup(self._drop_tmp)
 
 
 def _dataset(group: h5py.Group, name: str, data: Any) -> h5py.Dataset:
