@@ -135,7 +135,10 @@ def short_experiment(folder: Path, iterations: int = 2) -> Path:
     return exp
 
 
-#: Fixtures that run the standard scenarios (minutes): a test that needs one is slow.
+#: Fixtures that run the standard scenarios (minutes): a test that needs one is slow. Every other
+#: test that takes more than about 0.2 s (a simulated run, a subprocess, a docs build, a large
+#: input matrix) carries ``@pytest.mark.slow`` itself, so that ``pytest -m "not slow"`` (the inner
+#: loop: numerics, parsers, messages) stays under a minute.
 LONG_FIXTURES = frozenset({"standard_runs", "ideal_case1"})
 
 

@@ -65,6 +65,7 @@ def test_untruncated_design_on_its_own_model_learns_every_frequency_by_rho() -> 
         np.testing.assert_allclose(model.lifted(0.25, 60)[0], 0.25 * np.eye(60), atol=1e-9)
 
 
+@pytest.mark.slow
 def test_r1_surrogate_learns_by_the_closed_form_of_spec() -> None:
     # SPEC R1: each frequency is learnt by 1 - (1 - rho) cos(w/2) e^{-iw/2}
     plant = sampled_data_loop(KP, KD, TS)
@@ -76,6 +77,7 @@ def test_r1_surrogate_learns_by_the_closed_form_of_spec() -> None:
         assert figures.norm_2 < 1.0  # monotonic in the 2-norm, the paper's bound (69)
 
 
+@pytest.mark.slow
 def test_lifted_matrix_on_a_long_window_acts_as_the_factor_at_interior_frequencies() -> None:
     plant = sampled_data_loop(KP, KD, TS)
     model = joint(plant, surrogate_loop(plant), 2, n_e=30, measurement=FILTER_50HZ)
@@ -226,6 +228,7 @@ def test_case1_ideal_prediction_matches_the_measured_ratios_of_iterations_1_to_3
     assert doc["verdict"] == "converges monotonically"
 
 
+@pytest.mark.slow
 def test_paper_design_is_predicted_to_diverge_and_untruncated_it_is_not(experiments) -> None:
     doc = analysed(experiments, "paper")
     assert doc["verdict"] == "diverges"
@@ -242,6 +245,7 @@ def test_paper_design_is_predicted_to_diverge_and_untruncated_it_is_not(experime
     assert 4.0 < untruncated["predicted_ratios"][0] < 5.0
 
 
+@pytest.mark.slow
 def test_case1_with_encoder_and_filter_converges_then_diverges_above_about_40hz(
     experiments,
 ) -> None:
@@ -275,6 +279,7 @@ def test_case5_noise_gain_matches_the_late_updates_within_1_5(experiments, stand
         assert j["gain_scale"]["mean"] == pytest.approx(1.05, abs=1e-9)  # uniform 5 %
 
 
+@pytest.mark.slow
 def test_per_link_model_error_gives_a_range_of_gains_and_says_what_is_left_out(
     tmp_path: Path,
 ) -> None:
@@ -295,6 +300,7 @@ def test_per_link_model_error_gives_a_range_of_gains_and_says_what_is_left_out(
     assert any("worst of the mean, smallest and largest" in note for note in doc["notes"])
 
 
+@pytest.mark.slow
 def test_fuzzy_regulator_is_analysed_over_its_reachable_rho_range(experiments) -> None:
     doc = analysed(experiments, "case6")
     rho = doc["rho"]
@@ -304,6 +310,7 @@ def test_fuzzy_regulator_is_analysed_over_its_reachable_rho_range(experiments) -
     assert j["rho_min"]["factor_max"] > j["rho_mean"]["factor_max"] > j["rho_max"]["factor_max"]
 
 
+@pytest.mark.slow
 def test_analyze_prints_the_table_and_the_verdict_and_writes_the_plot(
     experiments, tmp_path: Path
 ) -> None:
@@ -342,6 +349,7 @@ def test_bad_experiment_field_names_the_file_and_field(tmp_path: Path) -> None:
     assert "bad.toml" in result.output and "rho" in result.output
 
 
+@pytest.mark.slow
 def test_case1_for_20_iterations_converges_then_grows_by_the_predicted_factor_above_36hz(
     experiments, tmp_path: Path
 ) -> None:
@@ -374,6 +382,7 @@ def analysed_file(file: Path) -> dict:
     return analysed({file.stem: file}, file.stem)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["case1_fixed_rho025_30", "case3_ilccfu_30", "case4_ilccfi_30"])
 def test_the_filtered_design_is_predicted_to_converge_in_every_band_on_the_nominal_model(
     name: str,
@@ -386,6 +395,7 @@ def test_the_filtered_design_is_predicted_to_converge_in_every_band_on_the_nomin
             assert r["lifted_norm_2"] <= 1.0 + 1e-9
 
 
+@pytest.mark.slow
 def test_with_5_percent_model_error_the_filtered_design_diverges_at_joint_4s_resonance() -> None:
     # The true loop's gains are 1.05 times the design's: joint 4's lightly damped resonance
     # (3.3 Hz, damping ratio 0.017) moves by 2.5 %, far more than its width, and the factor

@@ -20,6 +20,7 @@ from .conftest import CONFIGS
 CASE1 = CONFIGS / "experiments" / "case1_fixed_rho025.toml"
 
 
+@pytest.mark.slow
 def test_import_ilccf_cli_leaves_the_api_and_the_numerical_core_unloaded() -> None:
     code = (
         "import sys, ilccf_cli\n"

@@ -200,6 +200,7 @@ def test_panda_ik_is_square_and_holds_joints_3_and_7() -> None:
     )
 
 
+@pytest.mark.slow
 def test_validate_prints_held_and_locked_joints_components_and_rank_of_h() -> None:
     result = runner.invoke(
         app, ["validate", str(CONFIGS / "experiments/panda_case1_fixed_rho025.toml")]
@@ -301,6 +302,7 @@ def test_every_held_joint_gets_the_q6_system_applied_to_its_own_error() -> None:
     assert held_theta(regulator, eps[:, :6], theta5, n_held=1) is theta5  # six joints: as before
 
 
+@pytest.mark.slow
 def test_designs_have_m_minus_1_or_m_components_on_the_panda(tmp_path: Path) -> None:
     from ilccf_cli.experiment import prepare
 

@@ -322,6 +322,7 @@ def check_clean(result, before: dict, after: dict, names: str) -> str:
     return line
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("case", "experiment", "file", "how", "names"), ALL, ids=[c[0] for c in ALL]
 )
@@ -422,6 +423,7 @@ def arg_cases(root: Path, tmp: Path) -> list[tuple[list[str], str]]:
 ARG_COUNT = 25
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("number", range(ARG_COUNT))
 def test_bad_argument_is_one_line_exit_2_and_touches_nothing(
     pristine: Path, tmp_path: Path, number: int
@@ -441,6 +443,7 @@ def test_the_matrix_has_at_least_150_distinct_bad_inputs() -> None:
     assert len(set(ids)) == len(ids) >= 150
 
 
+@pytest.mark.slow
 def test_urdfdom_output_is_folded_into_the_one_line(pristine: Path, tmp_path: Path) -> None:
     """urdfdom writes to file descriptor 2 itself: only a real process shows whether it leaks."""
     import subprocess

@@ -52,6 +52,7 @@ def _ideal_case1(tmp_path: Path, learning: str, executions: int) -> list[dict[st
     return out
 
 
+@pytest.mark.slow
 def test_norm_optimal_without_w_delta_on_the_exact_model_reaches_the_integrators_floor(
     tmp_path: Path,
 ) -> None:
@@ -68,6 +69,7 @@ def test_norm_optimal_without_w_delta_on_the_exact_model_reaches_the_integrators
     assert all(x["admissible"] for x in m)
 
 
+@pytest.mark.slow
 def test_norm_optimal_contour_output_converges_like_gauss_newton(tmp_path: Path) -> None:
     # The contour error is nonlinear (ε1 is quadratic in P), J is taken at the measured path:
     # each exact step is a Gauss-Newton step, 5.02 → 0.80 → 0.030 → 6.5e-5 mm; ε_t held.
@@ -80,6 +82,7 @@ def test_norm_optimal_contour_output_converges_like_gauss_newton(tmp_path: Path)
     assert m[3]["rms_tangential_mm"] > 2.5  # the timing is left alone (as Θ_t = 1)
 
 
+@pytest.mark.slow
 def test_norm_optimal_with_the_shipped_weights_stays_admissible(tmp_path: Path) -> None:
     m = _ideal_case1(tmp_path, 'design = "norm-optimal"\niterations = 3', 4)
     assert all(x["admissible"] for x in m)
@@ -177,6 +180,7 @@ def test_report_shows_tangential_error_and_update_time_for_every_design(standard
     assert "Tangential error" in text.output and "RMS tangential error per execution" in text.output
 
 
+@pytest.mark.slow
 def test_analyze_joint_ilc_gives_the_factor_one_minus_gamma_and_converges() -> None:
     result = runner.invoke(
         app,
@@ -191,6 +195,7 @@ def test_analyze_joint_ilc_gives_the_factor_one_minus_gamma_and_converges() -> N
         assert joint["rho_mean"]["factor_error_band"] == pytest.approx(0.25, abs=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("output", ["joint", "contour"])
 def test_analyze_norm_optimal_gives_the_spectrum_of_the_iteration_matrix(
     output: str, tmp_path: Path

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from ilccf_cli import __version__
@@ -20,12 +21,14 @@ def test_version_prints_the_package_version() -> None:
     assert result.exit_code == 0 and result.stdout.strip() == f"ilccf {__version__}"
 
 
+@pytest.mark.slow
 def test_dash_h_is_help_for_the_tool_and_for_a_command() -> None:
     for args in (["-h"], ["learn", "-h"], ["fuzzy", "eval", "-h"]):
         result = runner.invoke(app, args)
         assert result.exit_code == 0 and "Usage:" in result.stdout, args
 
 
+@pytest.mark.slow
 def test_quiet_prints_nothing_on_standard_output_and_still_writes_the_run(tmp_path: Path) -> None:
     exp = tmp_path / "exp.toml"
     text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
@@ -65,6 +68,7 @@ def test_the_console_scripts_list_of_commands_is_the_commands_own_help() -> None
             assert callback.__module__ == f"ilccf_cli.cli.{module}", name
 
 
+@pytest.mark.slow
 def test_help_and_version_start_without_the_numerical_core(tmp_path: Path) -> None:
     import subprocess
     import sys

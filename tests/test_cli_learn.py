@@ -97,6 +97,7 @@ def test_case2_is_slow_at_least_three_times_case1_best(runs) -> None:
     assert case2[-1] < case2[0]  # still converging, slowly
 
 
+@pytest.mark.slow
 def test_paper_design_trips_the_guard_and_keeps_the_baseline(tmp_path: Path) -> None:
     # SPEC F1 + F2 on the robot: the first learnt command drives a joint out of its limits (with
     # the drives saturating at their effort limits it is joint_3; without limits, joint_2).
@@ -111,6 +112,7 @@ def test_paper_design_trips_the_guard_and_keeps_the_baseline(tmp_path: Path) -> 
     assert run.executions[0].signal("e_position").shape == (1792,)
 
 
+@pytest.mark.slow
 def test_contour_error_guard_stops_the_run_with_exit_code_3(tmp_path: Path) -> None:
     exp = tmp_path / "guarded.toml"
     text = (EXPERIMENTS / "case1_fixed_rho025.toml").read_text().replace('"../', f'"{CONFIGS}/')
@@ -124,6 +126,7 @@ def test_contour_error_guard_stops_the_run_with_exit_code_3(tmp_path: Path) -> N
     assert "exceeds the guard 5 mm" in run.executions[0].attrs["diverged"]
 
 
+@pytest.mark.slow
 def test_interrupted_run_keeps_every_completed_execution(tmp_path: Path, monkeypatch) -> None:
     import ilccf_cli.experiment._record as cli_run
 
@@ -225,6 +228,7 @@ def test_same_config_gives_bit_identical_runs(runs, tmp_path: Path) -> None:
                 )
 
 
+@pytest.mark.slow
 def test_simulate_runs_the_baseline_without_learning(tmp_path: Path) -> None:
     out = tmp_path / "sim.h5"
     result = runner.invoke(
@@ -269,6 +273,7 @@ def test_output_option_with_several_experiments_is_refused(tmp_path: Path) -> No
     assert result.exit_code == 2 and "--output names one file but 2 experiments" in result.output
 
 
+@pytest.mark.slow
 def test_a_run_failing_before_its_first_execution_keeps_the_earlier_file(
     tmp_path: Path, monkeypatch
 ) -> None:
@@ -303,6 +308,7 @@ def test_output_onto_a_fifo_is_refused(tmp_path: Path) -> None:
     assert fifo.is_fifo()
 
 
+@pytest.mark.slow
 def test_an_expected_divergence_that_does_not_happen_is_noted(tmp_path: Path) -> None:
     exp = tmp_path / "expected.toml"
     text = (EXPERIMENTS / "case1_fixed_rho025.toml").read_text().replace('"../', f'"{CONFIGS}/')

@@ -10,6 +10,7 @@ import re
 import shutil
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from ilccf_cli.cli import app
@@ -32,6 +33,7 @@ def renamed(experiment: Path, name: str, folder: Path) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_several_experiments_count_and_end_with_a_summary_table(tmp_path: Path) -> None:
     base = short_experiment(tmp_path, iterations=2)
     a, b = renamed(base, "first", tmp_path), renamed(base, "second", tmp_path)
@@ -48,6 +50,7 @@ def test_several_experiments_count_and_end_with_a_summary_table(tmp_path: Path) 
     assert all("complete" in r for r in rows)
 
 
+@pytest.mark.slow
 def test_a_long_run_shows_the_executions_a_reader_needs(tmp_path: Path) -> None:
     exp = short_experiment(tmp_path, iterations=8)
     code, out = learn(str(exp), "-o", str(tmp_path / "a.h5"))
@@ -67,6 +70,7 @@ def test_a_long_run_shows_the_executions_a_reader_needs(tmp_path: Path) -> None:
     assert len(times) == 9 and all(t > 0.0 for t in times), times
 
 
+@pytest.mark.slow
 def test_rerunning_the_same_config_says_so_and_needs_force(tmp_path: Path) -> None:
     exp = short_experiment(tmp_path, iterations=1)
     out = tmp_path / "runs"
@@ -81,6 +85,7 @@ def test_rerunning_the_same_config_says_so_and_needs_force(tmp_path: Path) -> No
     assert learn(str(exp), "-d", str(out), "--force")[0] == 0
 
 
+@pytest.mark.slow
 def test_an_edited_rule_table_is_named_when_the_run_would_be_replaced(tmp_path: Path) -> None:
     fuzzy = tmp_path / "fuzzy"
     shutil.copytree(CONFIGS / "fuzzy", fuzzy)

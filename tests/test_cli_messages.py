@@ -73,6 +73,7 @@ def test_a_file_given_with_set_is_relative_to_the_current_folder(monkeypatch) ->
     assert parse_overrides(["robot=../robots/ur5.toml"])[0].value == "../robots/ur5.toml"
 
 
+@pytest.mark.slow
 def test_validate_accepts_a_bare_robot_path(monkeypatch) -> None:
     monkeypatch.chdir(ROOT)
     exp = "configs/experiments/ur5_case1_fixed_rho025.toml"
@@ -194,6 +195,7 @@ HELPS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", HELPS, ids=" ".join)
 def test_every_command_help_shows_flags_as_flags_and_an_example(command: list[str]) -> None:
     result = runner.invoke(app, [*command, "--help"], env={"COLUMNS": "100"})
@@ -269,6 +271,7 @@ def test_fuzzy_show_needs_one_regulator_or_experiment() -> None:
 
 
 # --- item 6: xarray opens every group of a run with named dimensions ---------------------------
+@pytest.mark.slow
 def test_xarray_opens_path_limits_and_executions_with_named_dimensions(tmp_path: Path) -> None:
     xr = pytest.importorskip("xarray")
     pytest.importorskip("h5netcdf")

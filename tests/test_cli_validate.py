@@ -37,6 +37,7 @@ def run_validate(configs: Path) -> tuple[int, str]:
     return result.exit_code, " ".join(result.output.split())
 
 
+@pytest.mark.slow
 def test_validate_prints_summary_of_the_standard_experiment() -> None:
     result = runner.invoke(app, ["validate", str(CONFIGS / CASE1)])
     assert result.exit_code == 0, result.output
@@ -218,6 +219,7 @@ def test_a_robot_file_given_as_experiment_is_named_as_such(configs: Path) -> Non
     assert "this is a path file; expected an experiment file" in " ".join(result.output.split())
 
 
+@pytest.mark.slow
 def test_velocity_true_may_be_written_as_a_toml_boolean(configs: Path) -> None:
     exp = configs / CASE1
     exp.write_text(exp.read_text() + "\n")

@@ -45,6 +45,7 @@ def _step(scenario: Scenario, design: Design, rho: float = 0.3) -> LearningStep:
     return LearningStep(q, q[:-1].copy(), y, eps, J, theta)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(DESIGNS))
 def test_every_registered_design_answers_the_design_protocol(name: str, scenario: Scenario) -> None:
     design = make_design(_learning_config(name), scenario)
@@ -93,6 +94,7 @@ def test_every_registered_design_answers_the_design_protocol(name: str, scenario
         assert out is None or (out.shape == (m,) and np.all(np.isfinite(out)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", sorted(PLANTS))
 def test_every_registered_plant_runs_an_execution_like_the_reference(
     engine: str, scenario: Scenario

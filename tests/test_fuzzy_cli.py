@@ -66,6 +66,7 @@ def test_show_ilccfu_warns_about_uncovered_inputs() -> None:
     ) in result.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", [ILCCFI, ILCCFU])
 def test_show_plot_writes_a_png(tmp_path: Path, config: str) -> None:
     png = tmp_path / "fuzzy.png"

@@ -138,6 +138,7 @@ def test_centroid_empty_set_gives_rho_max() -> None:
     assert centroid(np.zeros((1, 5)), 0.1, 0.9)[0] == 0.9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("aggregation", ["max", "sum"])
 def test_exact_centroid_matches_fine_grid_for_random_weights(aggregation: Aggregation) -> None:
     rng = np.random.default_rng(3)

@@ -266,6 +266,7 @@ def test_a_base_covering_every_input_has_no_uncovered_example() -> None:
     np.testing.assert_array_equal(uncovered_example(partial), [0, 0, 0, 0, 0.5])
 
 
+@pytest.mark.slow
 def test_uncovered_example_agrees_with_evaluation_on_random_rule_bases() -> None:
     # If any input falls back, the lattice search must find an uncovered point, and the point it
     # returns must fall back.

@@ -102,6 +102,7 @@ def test_surrogate_inverse_inverts_the_surrogate_away_from_the_end():
     np.testing.assert_allclose(ilc.learning_filter(y)[:-1], r[:-1], rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("joint", "gamma", "lead", "cutoff"),
     [(0, 0.5, 0, 100.0), (2, 0.75, 3, 40.0), (5, 0.7, 4, 20.0)],
@@ -159,6 +160,7 @@ def test_joint_ilc_settings_are_validated():
         NormOptimalDesign(design="norm-optimal", w_delta=-1.0)
 
 
+@pytest.mark.slow
 def test_norm_optimal_default_weights_follow_the_contour_and_the_held_joints():
     # On a curve there is no sphere component: every weight is 1 (the offsets are in m); on the
     # circle the sphere's m² is scaled by 1/(2R)². One weight per component, eps_t included.

@@ -67,6 +67,7 @@ def zoned(start: int, end: int, h: int = 3) -> FilteredLearner:
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("start, end", [(0, 0), (2, 0), (0, 11), (11, 11)])
 def test_online_learner_with_zones_equals_the_lifted_hold_of_the_lifted_gain(start, end) -> None:
     T, p, h = 90, 6, 3
@@ -139,6 +140,7 @@ def one_joint_lifted_runs(start: int, end: int, iterations: int = 30):
     return e, (r - ZL @ eps) - qd[:T], P, F
 
 
+@pytest.mark.slow
 def test_the_minimal_lifted_case_shows_the_kick_at_the_end_and_why() -> None:
     e, d, P, F = one_joint_lifted_runs(0, 0)
     # the true error rises over the last samples, the commands there pile up
@@ -151,6 +153,7 @@ def test_the_minimal_lifted_case_shows_the_kick_at_the_end_and_why() -> None:
     assert P[0, 0] == pytest.approx(KP[2] * TS**2 / 2, rel=0.02)  # CB ≈ Kp Ts² / 2
 
 
+@pytest.mark.slow
 def test_the_boundary_zones_remove_the_kick_in_the_minimal_lifted_case() -> None:
     n = boundary_samples(F50)
     e, d, _, _ = one_joint_lifted_runs(n, n)

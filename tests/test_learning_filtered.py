@@ -59,6 +59,7 @@ def test_impulse_response_equals_scipy_lfilter_of_a_unit_impulse() -> None:
     assert abs(F50.sum() - 1.0) < 2e-5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("h, offset", [(0, 0), (3, 0), (6, 0), (3, -2)])
 @pytest.mark.parametrize("name", ["sampled-data", "surrogate"])
 def test_online_filtered_learner_equals_the_lifted_product(name: str, h: int, offset: int) -> None:
@@ -243,6 +244,7 @@ def test_the_theta_window_must_fit_in_the_lag() -> None:
     assert ok.learning.design == "filtered" and ok.learning.dead_zone == 1.0
 
 
+@pytest.mark.slow
 def test_check_timing_does_the_filtered_work_and_learns_the_runs_command() -> None:
     # The lagged learner inside the timed per-sample loop gives the simulation's r_{j+1}.
     from ilccf_cli.analysis import TimingInputs, time_online_work
@@ -283,6 +285,7 @@ def test_check_timing_does_the_filtered_work_and_learns_the_runs_command() -> No
     np.testing.assert_allclose(result.r_next, e.r_next, rtol=0.0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_validate_states_the_lag_of_the_filtered_design() -> None:
     from typer.testing import CliRunner
 
@@ -330,6 +333,7 @@ def test_floor_universes_are_the_factor_times_the_component_floor() -> None:
     assert not prepared.universes_from_baseline
 
 
+@pytest.mark.slow
 def test_with_the_filter_in_the_loop_the_error_transition_is_i_minus_gamma_f_f_star() -> None:
     # Lifted, nominal model, constant Jacobians: the measured error is F Γ P r, and the filtered
     # learner gives eps_{j+1} = (I + F Γ P L_Ne(Θ) F*) eps_j = (I − (1 − ρ) F F*) eps_j, whose

@@ -96,6 +96,7 @@ def test_truncated_gains_keep_exact_blocks_inside_window_and_zero_outside(n_e: i
                 np.testing.assert_array_equal(L_ne[blk], 0.0)
 
 
+@pytest.mark.slow
 def test_zoh_exact_inverse_gain_29_samples_later_is_3_96_times_the_first() -> None:
     # SPEC F1 on the joint-1 loop alone (m = 1, J = 1, θ = 0.25). The ratio computed is
     # |l(29, 1)| / |l(0, 1)|: the gain that maps the error ε(1) into the command r(29), 29 samples

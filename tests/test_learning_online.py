@@ -171,6 +171,7 @@ def iterate(plant: DiscreteLoop, learner: Learner, iterations: int) -> tuple[lis
     return rms, updates
 
 
+@pytest.mark.slow
 def test_f1_paper_design_with_truncation_diverges_on_joint1_loop() -> None:
     # SPEC F1 (prototype: 7.2e-4 → 14 → 6e5); measured here: 7.33e-4 → 27.5 → 1.09e6
     zoh = zoh_loop(KP[:1], KD[:1], TS)
@@ -183,6 +184,7 @@ def test_f1_paper_design_with_truncation_diverges_on_joint1_loop() -> None:
     np.testing.assert_allclose(np.array(rms_full[1:]) / rms_full[:-1], 0.25, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_r1_surrogate_design_truncation_is_exact_and_converges_on_zoh_plant() -> None:
     zoh = zoh_loop(KP[:1], KD[:1], TS)
     sur = surrogate_loop(zoh)
@@ -242,6 +244,7 @@ def test_truncated_learner_fast_path_equals_the_plain_reference_bit_for_bit(
     assert np.array_equal(fast, reference_truncated(loop, n_e, p, eps, Js, thetas))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n_e", [1, 2, 30])
 @pytest.mark.parametrize("p", [5, 6])
 @pytest.mark.parametrize("name", list(LOOPS))

@@ -140,6 +140,7 @@ def experiment(tmp_path: Path, robot_extra: str = "", experiment_extra: str = ""
     return file
 
 
+@pytest.mark.slow
 def test_limits_table_overrides_the_urdf(tmp_path: Path) -> None:
     file = experiment(
         tmp_path, "\n[limits]\neffort_nm = [1, 2, 3, 4, 5, inf]\nvelocity_rad_s = 7\n"
@@ -166,6 +167,7 @@ def test_bad_limits_are_one_line_errors(tmp_path: Path, extra: str, message: str
         build_scenario(load_experiment(file))
 
 
+@pytest.mark.slow
 def test_a_urdf_without_effort_limit_asks_for_a_limits_entry(tmp_path: Path) -> None:
     urdf = (CONFIGS / "robots/ra610.urdf").read_text().replace('effort="500"', 'effort="0"', 1)
     (tmp_path / "robot.urdf").write_text(urdf)
@@ -194,6 +196,7 @@ def test_a_urdf_without_effort_limit_asks_for_a_limits_entry(tmp_path: Path) -> 
 LOW_JOINT_2 = "\n[limits]\neffort_nm = [2000, 400, 1000, 500, 500, 200]\n"
 
 
+@pytest.mark.slow
 def test_a_saturating_execution_is_counted_and_the_run_goes_on(tmp_path: Path) -> None:
     file = experiment(tmp_path, LOW_JOINT_2)
     out = tmp_path / "count.h5"
@@ -209,6 +212,7 @@ def test_a_saturating_execution_is_counted_and_the_run_goes_on(tmp_path: Path) -
     assert "not physically admissible: execution(s) 1" in text
 
 
+@pytest.mark.slow
 def test_a_saturating_execution_stops_the_run_under_the_stop_guard(tmp_path: Path) -> None:
     file = experiment(tmp_path, LOW_JOINT_2, '\n[guard]\nlimits = "stop"\n')
     out = tmp_path / "stop.h5"
@@ -225,6 +229,7 @@ def test_a_saturating_execution_stops_the_run_under_the_stop_guard(tmp_path: Pat
     assert run.executions[1].attrs["diverged"].startswith("not admissible: joint_2")
 
 
+@pytest.mark.slow
 def test_with_every_limit_at_inf_a_run_is_bit_identical_to_one_within_its_limits(tmp_path: Path):
     # Case 1 with two iterations stays within the URDF limits, so removing them changes nothing.
     out_a, out_b = tmp_path / "a.h5", tmp_path / "b.h5"

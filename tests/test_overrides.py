@@ -141,6 +141,7 @@ def test_bad_override_is_one_line_naming_the_argument(argument: str, expected: s
     assert out.startswith("error: ") and expected in out, out
 
 
+@pytest.mark.slow
 def test_learn_records_overrides_and_names_the_run(tmp_path: Path) -> None:
     args = ["--set", "learning.iterations=1", "--set", "regulator.rho=0.3"]
     result = runner.invoke(app, ["learn", str(CASE1), "-d", str(tmp_path), *args])
@@ -155,6 +156,7 @@ def test_learn_records_overrides_and_names_the_run(tmp_path: Path) -> None:
     assert experiment["name"] == file.stem
 
 
+@pytest.mark.slow
 def test_simulate_and_check_timing_accept_set(tmp_path: Path) -> None:
     result = runner.invoke(app, ["simulate", str(CASE1), "-d", str(tmp_path), "--set", "seed=4"])
     assert result.exit_code == 0, result.output
@@ -166,6 +168,7 @@ def test_simulate_and_check_timing_accept_set(tmp_path: Path) -> None:
     assert "--set regulator.rho=2: field 'regulator.rho'" in one_line(result.output)
 
 
+@pytest.mark.slow
 def test_analyze_accepts_set() -> None:
     result = runner.invoke(app, ["analyze", str(CASE1), "--set", "learning.n_e=0"])
     assert result.exit_code == 2

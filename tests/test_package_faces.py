@@ -10,6 +10,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 SRC = Path(__file__).resolve().parents[1] / "src" / "ilccf_cli"
 
 #: Floors, top down; a package may import only the packages of lower floors (and its own).
@@ -67,6 +69,7 @@ def _private_imports() -> list[str]:
     return found
 
 
+@pytest.mark.slow
 def test_no_private_module_or_name_is_imported_from_outside_its_package() -> None:
     found = _private_imports()
     assert found == [], f"{len(found)} cross-package private imports:\n" + "\n".join(found)
@@ -83,6 +86,7 @@ def test_the_check_finds_a_private_import(tmp_path: Path) -> None:
         globals()["SRC"] = saved
 
 
+@pytest.mark.slow
 def test_every_import_runs_down_the_floors() -> None:
     upward = []
     for file in sorted(SRC.rglob("*.py")):

@@ -41,6 +41,7 @@ def test_scurve_rejects_non_positive_limits() -> None:
         scurve(0.1, 0.1, 0.0, 1.0, 1e-3)
 
 
+@pytest.mark.slow
 def test_desired_path_has_zero_contour_error(robot: Robot, paper_path: DesiredPath) -> None:
     path = paper_path
     assert np.max(path.ik_residual) < 1e-10
@@ -85,6 +86,7 @@ def test_position_contour_error_matches_eps_to_first_order(
             assert e_mm[0] == pytest.approx(first_order, rel=50 * scale)
 
 
+@pytest.mark.slow
 def test_ik_round_trip_on_seeded_random_circles(robot: Robot) -> None:
     rng = np.random.default_rng(5)
     centre = np.array([14.14214, 1278.14214, 153.0]) * 1e-3

@@ -107,6 +107,7 @@ def assert_same_path(a: DesiredPath, b: DesiredPath) -> None:
             assert np.array_equal(x, y), name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", EXPERIMENTS)
 def test_a_hit_gives_the_arrays_of_a_fresh_computation_bit_for_bit(
     kind: str, cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
@@ -130,6 +131,7 @@ def test_a_hit_gives_the_arrays_of_a_fresh_computation_bit_for_bit(
         assert hit.normal is not None and hit.axis is not None
 
 
+@pytest.mark.slow
 def test_learn_from_a_cached_path_writes_the_same_run(cache: Path, tmp_path: Path) -> None:
     experiment = short_experiment(tmp_path, iterations=1)
     runner = CliRunner()
@@ -165,6 +167,7 @@ CHANGES: dict[str, dict[str, object]] = {
 }
 
 
+@pytest.mark.slow
 def test_the_key_changes_with_every_input_of_the_path(tmp_path: Path) -> None:
     keys = {"base": path_key(load_experiment(experiment_copy(tmp_path / "base")))}
     for i, (what, edit) in enumerate(CHANGES.items()):
@@ -198,6 +201,7 @@ def test_the_key_changes_with_the_code_and_the_libraries(
     assert set(fingerprint) >= {"ilccf", "source_sha256", "numpy", "pinocchio", "ruckig"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("what", CHANGES)
 def test_a_changed_input_is_a_miss(
     what: str, cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
@@ -250,6 +254,7 @@ def test_fields_that_never_enter_the_path_keep_the_key(tmp_path: Path) -> None:
     assert path_key(rho) == base
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "damage",
     ["garbage", "empty", "truncated", "wrong key", "wrong shape", "missing array"],
@@ -279,6 +284,7 @@ def test_a_corrupt_cache_file_is_ignored_and_rewritten(
     assert file.read_bytes() == good  # rewritten: the same arrays give the same file
 
 
+@pytest.mark.slow
 def test_an_unwritable_cache_folder_falls_back_to_computing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -304,6 +310,7 @@ def test_a_read_only_cache_folder_is_left_alone(cache: Path, tmp_path: Path) -> 
         (cache / "paths").chmod(0o700)
 
 
+@pytest.mark.slow
 def test_ilccf_no_cache_writes_nothing(cache: Path, tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setenv("ILCCF_NO_CACHE", "1")
     build(experiment_copy(tmp_path / "exp"))
@@ -323,6 +330,7 @@ def test_the_default_folder_is_xdg_cache_home_then_home(monkeypatch, tmp_path: P
     assert cache_dir() == tmp_path / "home" / ".cache" / "ilccf"
 
 
+@pytest.mark.slow
 def test_concurrent_writers_and_readers_never_see_half_a_file(cache: Path, tmp_path: Path) -> None:
     loaded = load_experiment(experiment_copy(tmp_path / "exp"))
     scenario = build_scenario(loaded)

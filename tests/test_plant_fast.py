@@ -95,6 +95,7 @@ def assert_bit_identical(fast: PlantResponse, reference: PlantResponse) -> None:
         assert a.tobytes() == b.tobytes(), f"{name} differs from the reference"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES)
 @pytest.mark.parametrize(("ticks", "substeps"), [(1, 1), (2, 1), (1, 2), (3, 2)])
 def test_fast_plant_gives_the_reference_signals_bit_for_bit(
@@ -106,6 +107,7 @@ def test_fast_plant_gives_the_reference_signals_bit_for_bit(
     assert_bit_identical(fast, reference)
 
 
+@pytest.mark.slow
 def test_fast_plant_is_bit_identical_from_a_moving_start(scenario: Scenario) -> None:
     plant = plant_of(scenario, 2, 1)
     v0 = np.linspace(-0.05, 0.05, 6)
@@ -113,6 +115,7 @@ def test_fast_plant_is_bit_identical_from_a_moving_start(scenario: Scenario) -> 
     assert_bit_identical(fast, reference)
 
 
+@pytest.mark.slow
 def test_fast_plant_is_bit_identical_while_the_drives_saturate(scenario: Scenario) -> None:
     limits = scenario.true_robot.limits
     weak = JointLimits(limits.lower, limits.upper, limits.velocity, limits.effort / 5.0)
@@ -124,6 +127,7 @@ def test_fast_plant_is_bit_identical_while_the_drives_saturate(scenario: Scenari
         assert_bit_identical(fast, reference)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("ticks", "case"), [(1, "ideal"), (2, "every stage, differenced velocity")]
 )

@@ -44,6 +44,7 @@ def case1_both():
     return {engine: _baseline(prepared, engine) for engine in ("pinocchio", "mujoco")}
 
 
+@pytest.mark.slow
 def test_make_plant_picks_the_engine_of_the_experiment_file() -> None:
     prepared = _prepared(FRICTION)
     assert prepared.loaded.config.simulation.engine == "mujoco"
@@ -52,6 +53,7 @@ def test_make_plant_picks_the_engine_of_the_experiment_file() -> None:
     assert isinstance(make_plant(prepared.scenario, 1, "pinocchio"), PinocchioPlant)
 
 
+@pytest.mark.slow
 def test_case1_baseline_on_mujoco_is_pinocchio_s_to_rounding(case1_both) -> None:
     # Both engines: RK4 at the servo tick (1 ms) on the same rigid body under the same servo and
     # 17-bit servo reading; only the acceleration's arithmetic differs (ABA vs MuJoCo's M solve).
@@ -63,6 +65,7 @@ def test_case1_baseline_on_mujoco_is_pinocchio_s_to_rounding(case1_both) -> None
     assert np.array_equal(pin.y, mj.y)  # the same encoder counts
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "sets",
     [
@@ -79,6 +82,7 @@ def test_drive_effects_give_the_same_trajectory_on_both_engines(sets) -> None:
     assert abs(rms_mj / rms_pin - 1.0) < 1e-6
 
 
+@pytest.mark.slow
 def test_friction_raises_the_baseline_and_armature_enters_the_true_model_only(case1_both) -> None:
     prepared = _prepared(FRICTION, "robot.true_robot.armature_kg_m2=0.25")
     scenario = prepared.scenario
@@ -90,6 +94,7 @@ def test_friction_raises_the_baseline_and_armature_enters_the_true_model_only(ca
     assert rms_friction > 1.10 * case1_both["mujoco"][1]
 
 
+@pytest.mark.slow
 def test_mujoco_dry_friction_is_another_law_than_tanh_but_the_same_size() -> None:
     (tanh, rms_tanh), (dry, rms_dry) = (
         _baseline(_prepared(FRICTION, f"robot.true_robot.coulomb_law={law}"), "mujoco")
@@ -104,6 +109,7 @@ def _validate(*args: str):
     return CliRunner().invoke(app, ["validate", str(FRICTION), *args])
 
 
+@pytest.mark.slow
 def test_validate_refuses_a_delay_that_makes_the_servo_unstable() -> None:
     # joint 6 (Kp = 2.9e5, Kd = 250) at 1 kHz: pole radius 1.11 with one tick of delay
     result = _validate("--set", "robot.true_robot.delay_ticks=1")
@@ -117,6 +123,7 @@ def test_validate_refuses_a_delay_that_makes_the_servo_unstable() -> None:
     assert refused.exit_code == 2 and "tolerate at most 2 ticks (joint_6)" in refused.output
 
 
+@pytest.mark.slow
 def test_validate_refuses_mujoco_dry_friction_on_pinocchio_and_a_short_list() -> None:
     result = _validate(
         "--set", "robot.true_robot.coulomb_law=frictionloss", "--set", "simulation.engine=pinocchio"

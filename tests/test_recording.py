@@ -58,6 +58,7 @@ def test_csv_round_trip_gives_the_same_doubles(tmp_path: Path) -> None:
     assert np.array_equal(out, readings())  # bit for bit: 17 digits and snapped times
 
 
+@pytest.mark.slow
 def test_bag_round_trip_gives_the_same_doubles(tmp_path: Path) -> None:
     bag = tmp_path / "rec"
     write_bag(bag, JOINTS, TIMES, readings())
@@ -67,6 +68,7 @@ def test_bag_round_trip_gives_the_same_doubles(tmp_path: Path) -> None:
         assert np.array_equal(out, readings())
 
 
+@pytest.mark.slow
 def test_bag_types_are_the_ros2_definitions() -> None:
     """The message definitions (and so their RIHS01 hashes) are those of ROS 2 Humble."""
     from rosbags.typesys import Stores, get_typestore
@@ -76,6 +78,7 @@ def test_bag_types_are_the_ros2_definitions() -> None:
         assert bag_typestore().generate_msgdef(name) == humble.generate_msgdef(name)
 
 
+@pytest.mark.slow
 def test_command_bags_round_trip_as_trajectory_and_as_state(tmp_path: Path) -> None:
     r = readings()[:T]
     for message in (JOINT_TRAJECTORY, JOINT_STATE):
@@ -86,6 +89,7 @@ def test_command_bags_round_trip_as_trajectory_and_as_state(tmp_path: Path) -> N
         assert np.max(np.abs(t - TIMES[:T])) < 1e-12
 
 
+@pytest.mark.slow
 def test_a_bag_is_replaced_whole_and_nothing_else_is(tmp_path: Path) -> None:
     bag = tmp_path / "next"
     write_bag(bag, JOINTS, TIMES, readings())
@@ -401,6 +405,7 @@ def test_the_degrees_within_limits_case_names_its_figures(tmp_path: Path) -> Non
         resample_recording(read_recording(file), SPEC)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(BAD))
 def test_bad_recording_is_one_line_naming_the_file_and_what_is_wrong(
     case: str, tmp_path: Path

@@ -294,6 +294,7 @@ def hostile(run_file: Path, folder: Path, case: str) -> tuple[Path, str]:
     return out, phrase
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES)
 def test_report_refuses_a_hostile_run_file(run_file: Path, tmp_path: Path, case: str) -> None:
     bad, phrase = hostile(run_file, tmp_path, case)
@@ -301,6 +302,7 @@ def test_report_refuses_a_hostile_run_file(run_file: Path, tmp_path: Path, case:
     assert phrase in line and str(bad) in line, line
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES)
 def test_export_refuses_a_hostile_run_file_as_report_does(
     run_file: Path, tmp_path: Path, case: str
@@ -312,6 +314,7 @@ def test_export_refuses_a_hostile_run_file_as_report_does(
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["mat", "parquet"])
 @pytest.mark.parametrize("case", ["index attribute of another execution", "gap in the executions"])
 def test_every_format_is_verified(run_file: Path, tmp_path: Path, case: str, fmt: str) -> None:
@@ -320,12 +323,14 @@ def test_every_format_is_verified(run_file: Path, tmp_path: Path, case: str, fmt
     assert phrase in line
 
 
+@pytest.mark.slow
 def test_export_of_a_folder_is_refused(tmp_path: Path) -> None:
     (tmp_path / "run.h5").mkdir()
     args = ["export", str(tmp_path / "run.h5"), "-o", str(tmp_path / "out")]
     assert "expected a run file, found a directory" in refused(args, tmp_path)
 
 
+@pytest.mark.slow
 def test_a_run_being_written_is_named_by_its_writer(run_file: Path, tmp_path: Path) -> None:
     out = copy_of(run_file, tmp_path)
     lock = RunLock(out).acquire()
@@ -338,6 +343,7 @@ def test_a_run_being_written_is_named_by_its_writer(run_file: Path, tmp_path: Pa
     check_run(out)  # and once the writer is gone, it reads
 
 
+@pytest.mark.slow
 def test_a_lock_left_by_a_dead_writer_is_not_a_writer(run_file: Path, tmp_path: Path) -> None:
     out = copy_of(run_file, tmp_path)
     (tmp_path / ".run.h5.lock").write_text(f"{dead_pid()}\n")  # nobody holds it
@@ -352,6 +358,7 @@ def exported(run: Path, folder: Path, *options: str, clean: bool = True) -> None
         assert not [p for p in folder.parent.iterdir() if p.name.startswith(f".{folder.name}.")]
 
 
+@pytest.mark.slow
 def test_two_runs_never_mix_in_one_folder(run_file: Path, long_run: Path, tmp_path: Path) -> None:
     folder = tmp_path / "x"
     exported(long_run, folder)
@@ -363,6 +370,7 @@ def test_two_runs_never_mix_in_one_folder(run_file: Path, long_run: Path, tmp_pa
     assert json.loads((folder / MANIFEST).read_text())["source"] == str(run_file.resolve())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["csv", "mat", "parquet"])
 def test_exporting_the_same_run_again_replaces_its_export(
     run_file: Path, tmp_path: Path, fmt: str
@@ -376,6 +384,7 @@ def test_exporting_the_same_run_again_replaces_its_export(
         assert not any(n.endswith(".csv") for n in names)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("force", [False, True])
 @pytest.mark.parametrize("content", ["notes.txt", ".hidden", "sub/"])
 def test_a_folder_holding_other_files_is_never_written_into(
@@ -392,6 +401,7 @@ def test_a_folder_holding_other_files_is_never_written_into(
     assert "not an ilccf export" in line
 
 
+@pytest.mark.slow
 def test_an_earlier_export_without_manifest_needs_force(run_file: Path, tmp_path: Path) -> None:
     folder = tmp_path / "x"
     folder.mkdir()
@@ -404,6 +414,7 @@ def test_an_earlier_export_without_manifest_needs_force(run_file: Path, tmp_path
     assert len(list(folder.iterdir())) == 4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "where", ["a file", "under a file", "a FIFO", "a dangling link into a file"]
 )
@@ -424,6 +435,7 @@ def test_an_output_folder_that_cannot_be_one_is_refused(
     refused(["export", str(run_file), "-o", str(target)], tmp_path)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name", ["../../x", "/tmp/abs", "a" * 300, "line\nbreak", ".", "..", "", "é/ü"]
 )
@@ -442,6 +454,7 @@ def test_a_mat_export_stays_inside_its_folder_whatever_the_run_name(
     assert {k for k in after if not k.startswith("out")} == set(before)  # nothing outside -o
 
 
+@pytest.mark.slow
 def test_execution_files_sort_in_execution_order(long_run: Path, tmp_path: Path) -> None:
     folder = tmp_path / "x"
     for fmt in ("csv", "parquet"):
@@ -454,6 +467,7 @@ def test_execution_files_sort_in_execution_order(long_run: Path, tmp_path: Path)
         )
 
 
+@pytest.mark.slow
 def test_a_csv_column_is_found_by_its_name(long_run: Path, tmp_path: Path) -> None:
     import pandas as pd
 
@@ -464,6 +478,7 @@ def test_a_csv_column_is_found_by_its_name(long_run: Path, tmp_path: Path) -> No
     assert set(frame.columns) <= set(units) and units["tau_joint_2"] == "N m"
 
 
+@pytest.mark.slow
 def test_stale_export_temporaries_of_dead_processes_are_removed(
     run_file: Path, tmp_path: Path
 ) -> None:
@@ -500,6 +515,7 @@ def tiny_disk(tmp_path: Path):  # type: ignore[no-untyped-def]
         subprocess.run(["umount", "-l", str(mount)], capture_output=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["csv", "mat", "parquet"])
 @pytest.mark.parametrize("earlier", [False, True])
 def test_export_on_a_full_disk_is_exit_4_and_leaves_the_folder_as_it_was(
@@ -536,6 +552,7 @@ def test_a_kept_run_on_a_full_disk_leaves_no_part(tiny_disk: Path) -> None:
     assert sorted(p.name for p in (tiny_disk / "runs").iterdir()) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args",
     [
@@ -627,6 +644,7 @@ def test_an_unreachable_scheduler_leaves_no_folder(tmp_path: Path) -> None:
     assert "cannot connect" in line and not out.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "case", ["a file", ".lock a folder", ".lock a link", "under a file", ".lock a FIFO"]
 )
@@ -661,6 +679,7 @@ def fake_table(folder: Path, hashes: list[str], name: str = "other") -> None:
     (folder / ".lock").write_text("")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rows", [1, 6])
 def test_a_sweep_never_drops_another_sweeps_table(tmp_path: Path, rows: int) -> None:
     from ilccf_cli.sweep import load_sweep, plan
@@ -673,6 +692,7 @@ def test_a_sweep_never_drops_another_sweeps_table(tmp_path: Path, rows: int) -> 
     assert f"holds {rows} row(s) of the sweep 'other'" in line
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [400, 100_000])
 def test_a_grid_of_too_many_points_is_refused_before_it_is_expanded(tmp_path: Path, n: int) -> None:
     axis = f"{{ start = 0.0, stop = 1.0, num = {n} }}"
@@ -696,6 +716,7 @@ META_CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", META_CASES)
 def test_report_of_a_hostile_sweep_folder_is_one_line(tmp_path: Path, case: str) -> None:
     folder = tmp_path / "s"
@@ -775,6 +796,7 @@ def test_sweep_keeps_one_run_per_point_when_names_sanitise_alike(tmp_path: Path)
 
 
 # --- stale temporaries of dead processes --------------------------------------------------------
+@pytest.mark.slow
 def test_a_part_file_of_a_dead_learn_is_removed_by_the_next_learn(
     run_file: Path, tmp_path: Path
 ) -> None:
@@ -949,6 +971,7 @@ def read_only_disk(tmp_path: Path):  # type: ignore[no-untyped-def]
         subprocess.run(["umount", "-l", str(mount)], capture_output=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["learn -d", "learn -o", "sweep -d", "export -o"])
 def test_a_read_only_file_system_is_one_line(
     run_file: Path, tmp_path: Path, read_only_disk: Path, command: str
@@ -964,6 +987,7 @@ def test_a_read_only_file_system_is_one_line(
     refused(args, read_only_disk)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("what", ["a folder", "a FIFO", "a link to a file"])
 def test_a_run_lock_that_is_not_a_file_is_one_line(
     run_file: Path, tmp_path: Path, what: str
@@ -1049,6 +1073,7 @@ CACHE_DAMAGE = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", CACHE_DAMAGE)
 def test_a_bad_cache_file_is_a_miss_and_changes_no_result(
     cache_module, cache_folder: Path, cache_experiment: Path, monkeypatch, damage: str
@@ -1148,6 +1173,7 @@ main()
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_during_a_cache_write_leaves_no_temporary(
     cache_module, cache_folder: Path, cache_experiment: Path, signum: int
@@ -1158,6 +1184,7 @@ def test_a_signal_during_a_cache_write_leaves_no_temporary(
     assert [p.name for p in (cache_folder / "paths").iterdir()] == []
 
 
+@pytest.mark.slow
 def test_a_temporary_of_a_killed_cache_writer_is_removed_by_the_next_write(
     cache_module, cache_folder: Path, cache_experiment: Path
 ) -> None:
@@ -1173,6 +1200,7 @@ def test_a_temporary_of_a_killed_cache_writer_is_removed_by_the_next_write(
     assert [p.suffix for p in paths.iterdir()] == [".npz"]
 
 
+@pytest.mark.slow
 def test_a_full_cache_disk_stores_nothing_and_changes_no_result(
     cache_module, tiny_disk: Path, cache_experiment: Path, monkeypatch
 ) -> None:
@@ -1187,6 +1215,7 @@ def test_a_full_cache_disk_stores_nothing_and_changes_no_result(
     assert [p.name for p in (tiny_disk / "cache" / "paths").iterdir()] == []
 
 
+@pytest.mark.slow
 def test_the_mat_export_holds_samples_by_joints_by_executions(
     long_run: Path, tmp_path: Path
 ) -> None:
@@ -1209,6 +1238,7 @@ def test_the_mat_export_holds_samples_by_joints_by_executions(
     assert str(meta.status[0]) == "complete" and int(meta.executions[0, 0]) == 12
 
 
+@pytest.mark.slow
 def test_stale_sweep_temporaries_are_removed_by_the_next_sweep(tmp_path: Path) -> None:
     from ilccf_cli.storage._files import _host
     from ilccf_cli.sweep import load_sweep, plan

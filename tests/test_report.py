@@ -147,6 +147,7 @@ def report(*args: str | Path) -> tuple[int, str, str]:
 # --- the summary of a run with known values ------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_summary_of_synthetic_run_matches_hand_computed_metrics(synthetic: Path) -> None:
     s = summarize(load_run(synthetic))
     assert [e.index for e in s.executions] == [0, 1, 2]
@@ -157,6 +158,7 @@ def test_summary_of_synthetic_run_matches_hand_computed_metrics(synthetic: Path)
     assert s.executions[2].rms_position_mm == pytest.approx(math.sqrt((0.36 + 0.64) / 2.0))
 
 
+@pytest.mark.slow
 def test_best_is_the_smallest_rms_learning_iteration_not_the_last(synthetic: Path) -> None:
     s = summarize(load_run(synthetic))
     assert s.best is not None and s.best.index == 1
@@ -181,6 +183,7 @@ def test_local_divergence_m1_m2_and_fallbacks_are_counted_from_the_signals(synth
     assert s.fallback_total == 3  # every execution that evaluated the regulator
 
 
+@pytest.mark.slow
 def test_local_divergence_m1_is_absent_without_the_true_error(tmp_path: Path) -> None:
     s = summarize(load_run(write_synthetic(tmp_path / "robot.h5", true=False)))
     assert all(e.local_divergence_m1 is None for e in s.executions)
@@ -188,6 +191,7 @@ def test_local_divergence_m1_is_absent_without_the_true_error(tmp_path: Path) ->
     assert [e.local_divergence_m2 for e in s.executions] == [0, 0, 0]
 
 
+@pytest.mark.slow
 def test_a_run_with_the_old_count_is_read_and_its_flags_ignored(tmp_path: Path) -> None:
     s = summarize(load_run(write_synthetic(tmp_path / "old.h5", legacy=True)))
     assert [e.local_divergence_m1 for e in s.executions] == [M1[j] for j in range(3)]
@@ -264,6 +268,7 @@ def test_a_simulate_run_has_no_best_iteration(synthetic: Path) -> None:
 # --- the command ---------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_report_json_has_exactly_the_specified_keys(synthetic: Path) -> None:
     code, stdout, output = report(synthetic, "--json")
     assert code == 0, output
@@ -299,6 +304,7 @@ def test_report_json_has_exactly_the_specified_keys(synthetic: Path) -> None:
     assert run["best_chosen_by"] == "measured"
 
 
+@pytest.mark.slow
 def test_report_json_true_errors_and_admissibility_come_from_the_signals(synthetic: Path) -> None:
     code, stdout, output = report(synthetic, "--json")
     assert code == 0, output
@@ -318,6 +324,7 @@ def test_report_json_true_errors_and_admissibility_come_from_the_signals(synthet
     assert run["admissible"] is False and run["inadmissible_executions"] == [1, 2]
 
 
+@pytest.mark.slow
 def test_report_json_metrics_come_from_the_signals(synthetic: Path) -> None:
     code, stdout, output = report(synthetic, "--json")
     assert code == 0, output
@@ -344,6 +351,7 @@ CHECK_KEYS = {
 }
 
 
+@pytest.mark.slow
 def test_report_table_shows_baseline_best_reduction_and_counts(synthetic: Path) -> None:
     code, stdout, output = report(synthetic)
     assert code == 0, output
@@ -358,12 +366,14 @@ def test_report_table_shows_baseline_best_reduction_and_counts(synthetic: Path) 
     assert "no: 1-2" in text  # the executions that left the joint limits
 
 
+@pytest.mark.slow
 def test_report_shows_a_dash_for_an_absent_m1(tmp_path: Path) -> None:
     code, stdout, output = report(write_synthetic(tmp_path / "robot.h5", true=False))
     assert code == 0, output
     assert "│ – │" in " ".join(stdout.split())
 
 
+@pytest.mark.slow
 def test_plots_of_a_synthetic_run_without_robot_skip_figure_5(
     synthetic: Path, tmp_path: Path
 ) -> None:
@@ -411,6 +421,7 @@ def test_a_missing_file_is_refused(tmp_path: Path) -> None:
     assert_one_line_error(tmp_path / "nowhere.h5", expected="not found")
 
 
+@pytest.mark.slow
 def test_a_run_missing_a_signal_is_refused(synthetic: Path) -> None:
     with h5py.File(synthetic, "a") as h5:
         del h5["executions/1/e_position"]
@@ -427,6 +438,7 @@ def test_a_truncated_run_file_is_refused(standard_runs: dict[str, Path], tmp_pat
     assert_one_line_error(file, expected="truncated")
 
 
+@pytest.mark.slow
 def test_one_bad_file_among_good_ones_fails_before_any_output(
     synthetic: Path, tmp_path: Path
 ) -> None:
@@ -504,6 +516,7 @@ def test_plots_of_real_runs_write_every_figure(
     assert f"wrote {len(expected)} figure(s)" in " ".join(stdout.split())
 
 
+@pytest.mark.slow
 def test_an_unwritable_plots_folder_is_refused_before_any_output(synthetic: Path) -> None:
     code, stdout, output = report(synthetic, "--plots", "/proc/ilccf-no-such-folder")
     assert code == 2
@@ -519,6 +532,7 @@ def test_every_run_keeps_its_colour_and_runs_are_dodged_apart() -> None:
     assert max(offsets) - min(offsets) <= 0.5 and _dodge(0, 1) == 0.0
 
 
+@pytest.mark.slow
 def test_common_magnification_is_shared_by_role_across_runs(synthetic: Path) -> None:
     run = load_run(synthetic)  # radius 0.02 m
     on_circle = np.array([[0.02, 0.0, 0.0]])
@@ -534,6 +548,7 @@ def test_common_magnification_is_shared_by_role_across_runs(synthetic: Path) -> 
     assert factors == {0: [1.0, 100.0], 1: [1.0, 100.0]}
 
 
+@pytest.mark.slow
 def test_fixed_rho_is_read_from_theta_of_a_fixed_run(synthetic: Path) -> None:
     run = load_run(synthetic)
     assert fixed_rho(run) is None  # the synthetic run is fuzzy
@@ -542,6 +557,7 @@ def test_fixed_rho_is_read_from_theta_of_a_fixed_run(synthetic: Path) -> None:
     assert fixed_rho(load_run(synthetic)) == pytest.approx(0.2)  # theta of its baseline
 
 
+@pytest.mark.slow
 def test_a_bad_magnification_is_refused(synthetic: Path, tmp_path: Path) -> None:
     code, _, output = report(synthetic, "--plots", tmp_path / "f", "--magnify", "-3")
     assert code == 2 and "--magnify: expected auto, common or a positive number" in output

@@ -64,6 +64,7 @@ def test_a_run_committed_at_finish_exists_without_executions(tmp_path: Path) -> 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
 
 
+@pytest.mark.slow
 def test_reopen_adds_executions_and_commits_whole(tmp_path: Path) -> None:
     file = tmp_path / "run.h5"
     RunWriter(file, *_header(), commit="finish").finish("waiting")

@@ -46,6 +46,7 @@ def made(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return exp, out
 
 
+@pytest.mark.slow
 def test_an_existing_run_is_replaced_only_with_force(made, tmp_path: Path) -> None:
     exp, run = made
     out = tmp_path / "run.h5"
@@ -61,6 +62,7 @@ def test_an_existing_run_is_replaced_only_with_force(made, tmp_path: Path) -> No
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]  # no .part, no .lock
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("force", [False, True])
 def test_a_file_that_is_not_a_run_is_never_replaced(made, tmp_path: Path, force: bool) -> None:
     exp, _ = made
@@ -79,6 +81,7 @@ def test_a_file_that_is_not_a_run_is_never_replaced(made, tmp_path: Path, force:
         assert out.read_bytes() == before
 
 
+@pytest.mark.slow
 def test_output_onto_the_experiments_own_file_is_refused(made) -> None:
     exp, _ = made
     before = exp.read_bytes()
@@ -87,6 +90,7 @@ def test_output_onto_the_experiments_own_file_is_refused(made) -> None:
     assert exp.read_bytes() == before
 
 
+@pytest.mark.slow
 def test_output_naming_a_symlink_loop_is_one_line(made, tmp_path: Path) -> None:
     exp, _ = made
     loop = tmp_path / "loop.h5"
@@ -95,6 +99,7 @@ def test_output_naming_a_symlink_loop_is_one_line(made, tmp_path: Path) -> None:
     assert result.exit_code == 2 and "symbolic link loop" in one_error_line(result.stderr)
 
 
+@pytest.mark.slow
 def test_a_held_lock_makes_a_second_writer_fail_at_once(made, tmp_path: Path) -> None:
     exp, _ = made
     out = tmp_path / "run.h5"
@@ -109,6 +114,7 @@ def test_a_held_lock_makes_a_second_writer_fail_at_once(made, tmp_path: Path) ->
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_two_concurrent_learn_processes_one_writes_the_other_fails(made, tmp_path: Path) -> None:
     # 26 executions without learning: long enough for the second to start, and no learning to
     # diverge on the way (the robust design winds up r(0) and saturates after ~10 iterations).
@@ -130,6 +136,7 @@ def test_two_concurrent_learn_processes_one_writes_the_other_fails(made, tmp_pat
     assert not lock.exists()
 
 
+@pytest.mark.slow
 def test_disk_full_keeps_the_completed_executions_with_status_failed(
     made, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -161,6 +168,7 @@ def test_disk_full_keeps_the_completed_executions_with_status_failed(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
 
 
+@pytest.mark.slow
 def test_disk_full_before_the_first_execution_leaves_no_file(
     made, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -179,6 +187,7 @@ def test_disk_full_before_the_first_execution_leaves_no_file(
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_real_full_disk_keeps_the_completed_executions(made, tmp_path: Path) -> None:
     """On a 3 MB tmpfs (needs root; skipped elsewhere): executions that fit are kept."""
     mount = tmp_path / "tiny"
@@ -243,6 +252,7 @@ def damaged(made, tmp_path: Path, how: str) -> Path:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("how", "named"),
     [

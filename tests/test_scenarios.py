@@ -8,6 +8,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from ilccf_cli.cli import app
@@ -86,6 +87,7 @@ def test_same_config_and_seed_give_bit_identical_noisy_runs(standard_runs, tmp_p
             np.testing.assert_array_equal(a[name][()], b[name][()])
 
 
+@pytest.mark.slow
 def test_another_seed_gives_other_noise(tmp_path: Path) -> None:
     configs = tmp_path / "configs"
     shutil.copytree(CONFIGS, configs)

@@ -89,6 +89,7 @@ def base(name: str) -> dict[str, Any]:
 
 
 # --- the committed files ------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", KINDS)
 def test_committed_schema_equals_the_schema_command_output(kind: str) -> None:
     result = runner.invoke(app, ["schema", "--kind", kind])
@@ -97,6 +98,7 @@ def test_committed_schema_equals_the_schema_command_output(kind: str) -> None:
     assert result.stdout == text, f"schemas/{kind}.schema.json is stale: run `{REGENERATE}`"
 
 
+@pytest.mark.slow
 def test_schema_write_all_regenerates_the_schemas_folder(tmp_path: Path) -> None:
     result = runner.invoke(app, ["schema", "--kind", "all", "--write", str(tmp_path)])
     assert result.exit_code == 0, result.output
@@ -106,6 +108,7 @@ def test_schema_write_all_regenerates_the_schemas_folder(tmp_path: Path) -> None
         assert (tmp_path / name).read_text() == (ROOT / "schemas" / name).read_text(), REGENERATE
 
 
+@pytest.mark.slow
 def test_schema_without_kind_prints_the_experiment_schema() -> None:
     result = runner.invoke(app, ["schema"])
     assert result.exit_code == 0
@@ -118,6 +121,7 @@ def test_schema_kind_all_without_write_is_a_one_line_error() -> None:
     assert "give --write DIR" in result.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", KINDS)
 def test_every_schema_is_a_valid_draft_2020_12_schema_with_a_urn_id(kind: str) -> None:
     schema = committed(kind)
@@ -417,6 +421,7 @@ def _bases() -> Iterator[Any]:
         yield pytest.param(CONFIGS / GOOD[name][1], name, id=f"good-variant-{name}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("file", "form"), list(_bases()))
 def test_schema_and_loader_agree_on_every_field_replaced_by_another_type_or_value(
     file: Path, form: str, tmp_path: Path
@@ -517,6 +522,7 @@ def test_no_schema_uses_a_keyword_that_json_schema_does_not_know(kind: str) -> N
 TAPLO_CANNOT = {"effort limit -inf": "-inf reads as null, which stands for inf"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "good"), [(n, False) for n in BAD] + [(n, True) for n in GOOD])
 def test_taplo_gives_the_loaders_answer_on_each_variant(
     name: str, good: bool, tmp_path: Path

@@ -91,6 +91,7 @@ def test_blend_radius_larger_than_a_segment_allows_is_refused() -> None:
         blended_polyline(SQUARE, 30 * MM)
 
 
+@pytest.mark.slow
 def test_local_and_sphere_plane_forms_agree_to_first_order_on_a_circle() -> None:
     """eps_p1 = -2 R eps_n + O(|delta|^2) and eps_p2 = eps_b on a circle of radius R."""
     R = 20 * MM
@@ -128,6 +129,7 @@ def square(tmp_path_factory: pytest.TempPathFactory):
     return build_scenario(loaded)
 
 
+@pytest.mark.slow
 def test_local_contour_jacobian_matches_finite_differences_on_the_robot(square) -> None:
     robot: Robot = square.true_robot
     path = square.path
@@ -152,6 +154,7 @@ def test_local_contour_jacobian_matches_finite_differences_on_the_robot(square) 
         assert np.allclose(fd[5], J[0, 5], atol=1e-6, rtol=3e-3), (k, fd - J[0])
 
 
+@pytest.mark.slow
 def test_square_frame_is_continuous_through_lines_and_arcs(square) -> None:
     n, b = square.path.frame
     assert np.allclose(b, [0, 0, 1])  # planar: the binormal is the plane's normal
@@ -189,6 +192,7 @@ seed_rad = [-0.011, -1.415, 0.632, 0.0, -0.787, 0.0]
 """
 
 
+@pytest.mark.slow
 def test_validate_says_in_one_line_which_segment_does_not_join(tmp_path: Path) -> None:
     from typer.testing import CliRunner
 
@@ -260,6 +264,7 @@ def tilted(tmp_path_factory: pytest.TempPathFactory):
     )
 
 
+@pytest.mark.slow
 def test_path_with_key_axes_is_solved_with_the_interpolated_axis_at_every_sample(tilted) -> None:
     path, robot = tilted.path, tilted.true_robot
     assert path.axis is not None and path.axis.shape == path.P.shape
@@ -270,6 +275,7 @@ def test_path_with_key_axes_is_solved_with_the_interpolated_axis_at_every_sample
     assert np.degrees(np.arccos(-path.axis[k_mid, 2])) == pytest.approx(11.46, abs=0.01)
 
 
+@pytest.mark.slow
 def test_orientation_rows_against_key_axes_match_finite_differences(tilted) -> None:
     path, robot, task = tilted.path, tilted.true_robot, tilted.path.task
     k = 2100

@@ -99,6 +99,7 @@ def run_seconds(tmp_path_factory: pytest.TempPathFactory) -> float:
     return elapsed
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("number", range(TRIALS))
 def test_one_signal_stops_the_run_at_a_safe_point(
     tmp_path: Path, number: int, run_seconds: float
@@ -117,6 +118,7 @@ def test_one_signal_stops_the_run_at_a_safe_point(
     assert result["left"] == [], result
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("number", range(max(1, TRIALS // 2)))
 def test_a_second_signal_stops_at_once_and_leaves_a_readable_file(
     tmp_path: Path, number: int, run_seconds: float

@@ -47,6 +47,7 @@ def plant_response(scenario: Scenario, servo_ticks: int, substeps: int) -> np.nd
     return plant.run(scenario.path.q[:T], scenario.path.q[0], np.zeros(6), IdealMeasurement()).y
 
 
+@pytest.mark.slow
 def test_plant_follows_the_sampled_data_model_of_a_servo_at_the_learning_rate(
     scenario: Scenario,
 ) -> None:
@@ -68,6 +69,7 @@ def test_plant_follows_the_sampled_data_model_of_a_servo_at_the_learning_rate(
     assert 1e-4 < np.abs(y - zoh).max() < 1e-3
 
 
+@pytest.mark.slow
 def test_faster_servo_approaches_the_continuous_loop(scenario: Scenario) -> None:
     T = scenario.path.samples
     zoh = linear_response(
@@ -78,6 +80,7 @@ def test_faster_servo_approaches_the_continuous_loop(scenario: Scenario) -> None
     assert at_10k < at_1k / 8  # first order in the servo period
 
 
+@pytest.mark.slow
 def test_rk4_substeps_do_not_change_the_response(scenario: Scenario) -> None:
     # Within a tick the torque is held and the free dynamics are slow: one RK4 step suffices.
     diff = np.abs(plant_response(scenario, 1, 1) - plant_response(scenario, 1, 4)).max()
@@ -93,6 +96,7 @@ def _run(scenario: Scenario, start: str, executions: int = 3) -> list[Execution]
     return stored
 
 
+@pytest.mark.slow
 def test_rest_start_begins_every_execution_at_rest_on_the_path_start(scenario: Scenario) -> None:
     runs = _run(scenario, "rest")
     for e in runs:
@@ -102,6 +106,7 @@ def test_rest_start_begins_every_execution_at_rest_on_the_path_start(scenario: S
         np.testing.assert_array_equal(after.r, before.r_next)
 
 
+@pytest.mark.slow
 def test_continuous_start_carries_the_end_state_into_the_next_execution(
     scenario: Scenario,
 ) -> None:
@@ -128,6 +133,7 @@ def _two_executions(scenario: Scenario, learning) -> tuple[list[Execution], str]
     return done, ""
 
 
+@pytest.mark.slow
 def test_robust_truncated_design_equals_the_untruncated_law_on_the_robot(scenario) -> None:
     # R1: the surrogate's inverse is FIR, so keeping N_e = 30 gains per row loses nothing.
     robust, _ = _two_executions(scenario, RobustDesign(design="robust"))
@@ -135,6 +141,7 @@ def test_robust_truncated_design_equals_the_untruncated_law_on_the_robot(scenari
     np.testing.assert_allclose(robust[0].r_next, full[0].r_next, rtol=0, atol=1e-11)
 
 
+@pytest.mark.slow
 def test_without_the_tangential_component_the_first_update_diverges_f2(scenario) -> None:
     # SPEC F2: with five components H+ moves the robot along the path, even untruncated and
     # with R1; the guard stops the first learning execution.
@@ -147,6 +154,7 @@ def test_without_the_tangential_component_the_first_update_diverges_f2(scenario)
         assert done[1].metrics["rms_position_mm"] > 2 * done[0].metrics["rms_position_mm"]
 
 
+@pytest.mark.slow
 def test_tangential_component_alone_converges_when_nothing_is_truncated(scenario) -> None:
     # F1 is about truncation: with the sampling zero kept but the law untruncated, R2 suffices.
     done, message = _two_executions(

@@ -70,6 +70,7 @@ def _spec(run: Path) -> RecordingSpec:
         )
 
 
+@pytest.mark.slow
 def test_the_first_step_creates_the_run_and_writes_the_desired_path(first_step: Path) -> None:
     run = first_step / "run.h5"
     stored = read_run(run)
@@ -145,6 +146,7 @@ def test_a_bad_recording_is_one_line_exit_2_and_the_run_file_is_unchanged(
     assert _state(tmp_path) == before  # the run byte for byte; no command, no temporary file
 
 
+@pytest.mark.slow
 def test_a_recording_with_columns_in_another_order_is_accepted(
     first_step: Path, tmp_path: Path
 ) -> None:

@@ -264,6 +264,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table_without_rerunning_a_poi
         assert final[before["point"]] == before
 
 
+@pytest.mark.slow
 def test_finished_sweep_reruns_nothing_and_keeps_its_table(
     tiny_sweep: tuple[Path, Path, str], tmp_path: Path
 ) -> None:
@@ -344,6 +345,7 @@ def fake_row(point: int, best: float | None, status: str = "complete", **extra: 
     }
 
 
+@pytest.mark.slow
 def test_report_of_a_sweep_folder_is_sorted_by_best_rms(tmp_path: Path) -> None:
     rows = [
         fake_row(0, 0.9, **{"regulator.rho": 0.1}),
@@ -361,6 +363,7 @@ def test_report_of_a_sweep_folder_is_sorted_by_best_rms(tmp_path: Path) -> None:
     assert (plots / "sweep_regulator.rho.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_report_plots_the_monte_carlo_quantile_band(tmp_path: Path) -> None:
     rows = [
         fake_row(i, 0.2 + 0.01 * i, draw=i, **{"robot.uncertainty.seed": 7 * i}) for i in range(9)
@@ -425,6 +428,7 @@ def fake_point(task):  # type: ignore[no-untyped-def]
     return {**base_row(task), "status": "complete", "message": "", "y": 2 * task.params["x"]}
 
 
+@pytest.mark.slow
 def test_engine_skips_done_points_shares_equal_configs_and_records_failures() -> None:
     from distributed import Client
 

@@ -64,6 +64,7 @@ def assert_same_runs(a: list[Execution], b: list[Execution]) -> None:
             assert np.array_equal(np.asarray(ax[key]), np.asarray(ay[key])), (x.index, key)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("experiment", "before", "point", "shared_parts"),
     [
@@ -129,6 +130,7 @@ def test_a_failed_part_is_not_kept_and_fails_again(tmp_path: Path) -> None:
     assert shared.get("part", "key", lambda: 4) == 3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("design", ["robust", "paper"])
 def test_a_row_from_the_records_is_the_row_from_the_file(design: str, tmp_path: Path) -> None:
     """Complete (robust) and diverged (the paper's design leaves its limits on Case 1)."""

@@ -31,6 +31,7 @@ def timed(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, str]:
     return json.loads(result.stdout), plot, result.output
 
 
+@pytest.mark.slow
 def test_json_has_the_specified_keys(timed) -> None:
     document, _, _ = timed
     assert set(document) == {
@@ -51,6 +52,7 @@ def test_json_has_the_specified_keys(timed) -> None:
         assert set(stats) == STAT_KEYS
 
 
+@pytest.mark.slow
 def test_values_are_positive_and_ordered(timed) -> None:
     document, _, _ = timed
     assert document["sample_time_ms"] == 1.0
@@ -59,6 +61,7 @@ def test_values_are_positive_and_ordered(timed) -> None:
         assert stats["p50_ms"] <= stats["p99_ms"] <= stats["max_ms"]
 
 
+@pytest.mark.slow
 def test_verdict_counts_the_deadline_overruns(timed) -> None:
     document, _, _ = timed
     assert isinstance(document["fits_budget"], bool)
@@ -74,6 +77,7 @@ def test_verdict_counts_the_deadline_overruns(timed) -> None:
     assert document["reliable"] == (not document["reliability_notes"])
 
 
+@pytest.mark.slow
 def test_plot_writes_a_png(timed) -> None:
     _, plot, output = timed
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -81,6 +85,7 @@ def test_plot_writes_a_png(timed) -> None:
     assert f"wrote {plot}" in " ".join(output.split())
 
 
+@pytest.mark.slow
 def test_table_and_verdict_line() -> None:
     result = runner.invoke(app, ["check-timing", str(CASE1), "--repeats", "1"])
     assert result.exit_code == 0, result.output
@@ -93,6 +98,7 @@ def test_table_and_verdict_line() -> None:
     assert "over Ts" in text  # the overrun column
 
 
+@pytest.mark.slow
 def test_harness_does_the_real_work_it_learns_the_runs_command() -> None:
     # The timed online loop (kinematics, contour error, regulator, learner one sample at a time)
     # must compute the same next command as the simulation's batch path on the same execution.

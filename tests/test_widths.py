@@ -179,6 +179,7 @@ def test_fitted_splits_a_wide_table_into_parts_that_repeat_the_first_column() ->
 
 
 # --- the commands ------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_learn_and_simulate_tables_are_whole(monkeypatch, tmp_path: Path) -> None:
     exp = CONFIGS / "experiments/case3_ilccfu.toml"  # the widest: fallback column, diverges
     check(monkeypatch, "learn", str(exp), "-o", str(tmp_path / "a.h5"), "--force", widths=(80,))
@@ -271,16 +272,19 @@ def test_sweep_report_tables_are_whole(monkeypatch, standard_runs, tmp_path, kin
     check(monkeypatch, "report", str(folder))
 
 
+@pytest.mark.slow
 def test_validate_tables_are_whole(monkeypatch) -> None:
     for name in ("case5_fixed_rho030_noisy", "panda_case4_ilccfi"):  # panda: 7 long joint names
         check(monkeypatch, "validate", str(CONFIGS / f"experiments/{name}.toml"))
 
 
+@pytest.mark.slow
 def test_check_timing_table_is_whole(monkeypatch) -> None:
     exp = CONFIGS / "experiments/case4_ilccfi.toml"
     check(monkeypatch, "check-timing", str(exp), "--repeats", "1", widths=(80,))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name", ["case1_fixed_rho025", "case1_norm_optimal_joint_30", "case5_norm_optimal_contour_30"]
 )
@@ -288,6 +292,7 @@ def test_analyze_tables_are_whole(monkeypatch, name: str) -> None:
     check(monkeypatch, "analyze", str(CONFIGS / f"experiments/{name}.toml"), widths=(80,))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("regulator", ["ilccfi_paper", "ilccfu_paper", "ilccfi_noisy"])
 def test_fuzzy_show_tables_are_whole(monkeypatch, regulator: str) -> None:
     check(monkeypatch, "fuzzy", "show", str(CONFIGS / f"fuzzy/{regulator}.toml"))
