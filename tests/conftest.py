@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import fcntl
+import json
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -57,12 +62,39 @@ def standard_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     which keep the findings about the learning law itself (Sugeno fallbacks, F4) visible where
     the real drives would saturate first. Returns name -> run file; the exit code and output of
     the call are in STANDARD_META.
+
+    Under pytest-xdist the workers of one session share the runs: the first worker that needs
+    them makes them (the others wait on a file lock) in the session's common folder.
     """
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        shared = shared.parent  # pytest-N/, the common folder of this session's workers
+    folder = shared / "standard_runs"
+    with _locked(shared / "standard_runs.lock"):
+        meta_file = folder / "meta.json"
+        if not meta_file.exists():
+            _learn_standard_runs(folder)
+            meta_file.write_text(json.dumps(STANDARD_META))
+        STANDARD_META.update(json.loads(meta_file.read_text()))
+    return {path.stem: path for path in sorted((folder / "runs").glob("*.h5"))}
+
+
+@contextmanager
+def _locked(file: Path) -> Iterator[None]:
+    with file.open("w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _learn_standard_runs(folder: Path) -> None:
     from typer.testing import CliRunner
 
     from ilccf_cli.cli import app
 
-    folder = tmp_path_factory.mktemp("standard_runs")
+    folder.mkdir(parents=True, exist_ok=True)
     text = (CONFIGS / "experiments/case1_fixed_rho025.toml").read_text()
     ideal = text.split("\n[measurement]")[0].replace('"../', f'"{CONFIGS}/')
     ideal = ideal.replace('name = "case1_fixed_rho025"', 'name = "case1_ideal"')
@@ -71,11 +103,8 @@ def standard_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     for case, robot in (("case3_ilccfu", "ra610"), ("case6_ilccfi_noisy", "ra610_uncertain")):
         extra.append(unlimited_copy(CONFIGS / f"experiments/{case}.toml", robot, folder))
     experiments = sorted((CONFIGS / "experiments").glob("*.toml")) + extra
-    runner = CliRunner()
-    result = runner.invoke(app, ["learn", *map(str, experiments), "-d", str(folder / "runs")])
-    runs = {path.stem: path for path in sorted((folder / "runs").glob("*.h5"))}
+    result = CliRunner().invoke(app, ["learn", *map(str, experiments), "-d", str(folder / "runs")])
     STANDARD_META.update(code=result.exit_code, output=result.output)
-    return runs
 
 
 STANDARD_META: dict[str, object] = {}
@@ -143,7 +172,12 @@ LONG_FIXTURES = frozenset({"standard_runs", "ideal_case1"})
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark ``slow`` every test whose fixtures include a long one, so ``-m "not slow"`` is fast."""
+    """Mark ``slow`` every test whose fixtures include a long one, so ``-m "not slow"`` is fast.
+
+    Under pytest-xdist (``--dist loadgroup``, pyproject.toml) the tests of one module go to one
+    worker, so that a module's fixtures (a sweep, a path) are made once.
+    """
     for item in items:
         if LONG_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
+        item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))

@@ -208,6 +208,9 @@ def _client(scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
         threads_per_worker=1,
         processes=True,
         dashboard_address=None,
+        # No dashboard, but the scheduler still serves HTTP (health, metrics) on port 8787 by
+        # default and warns on standard error when another sweep has it: any free local port.
+        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
         silence_logs=logging.CRITICAL,
     )
     return Client(cluster), cluster
