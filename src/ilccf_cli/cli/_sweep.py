@@ -45,6 +45,7 @@ from ilccf_cli.cli._set import examples
 from ilccf_cli.config import load_experiment, parse_overrides
 from ilccf_cli.errors import InputError, StorageError
 from ilccf_cli.experiment import prepare, process_preparation, record_run
+from ilccf_cli.plant import Lockstep, batchable, make_plant, run_together, same_plant
 from ilccf_cli.report import load_run, run_from_executions, summarize
 from ilccf_cli.storage import remove_stale, temporary_name
 from ilccf_cli.sweep import (
@@ -92,6 +93,11 @@ def _quiet() -> Iterator[None]:
         console.quiet, err_console.quiet = saved
 
 
+def _no_batch() -> bool:
+    """``ILCCF_NO_BATCH=1``: run every point alone (to compare; the results are the same)."""
+    return os.environ.get("ILCCF_NO_BATCH", "").strip() not in ("", "0")
+
+
 def _point_prefix() -> str:
     """``ilccf-point-<pid>-``: the point folders of a killed worker are found and removed."""
     remove_stale(Path(tempfile.gettempdir()), prefix="ilccf-point-")
@@ -105,42 +111,130 @@ def run_point(task: PointTask) -> dict[str, Any]:
     ``handle_errors`` runs every command), with its console output silenced.
     """
     start, cpu = time.perf_counter(), time.process_time()
-    row: dict[str, Any] = base_row(task)
-    try:
-        with (
-            threadpool_limits(limits=1, user_api="blas"),
-            _quiet(),
-            tempfile.TemporaryDirectory(prefix=_point_prefix()) as folder,
-        ):
-            loaded = load_experiment(Path(task.experiment), parse_overrides(task.overrides))
-            # Robot, path and floors are shared with the worker's earlier points where their
-            # config content agrees (experiment._shared); the regulator files go to loaded.texts.
-            prepared = prepare(loaded, process_preparation())
-            digest = config_hash(loaded.texts)
-            if digest != task.config_hash:
-                return failed_row(
-                    task,
-                    f"the config files on worker {socket.gethostname()} differ from those where "
-                    f"the sweep started (hash {digest}, expected {task.config_hash}): workers "
-                    "need the same files at the same paths",
-                    time.perf_counter() - start,
+    with (
+        threadpool_limits(limits=1, user_api="blas"),
+        _quiet(),
+        tempfile.TemporaryDirectory(prefix=_point_prefix()) as folder,
+    ):
+        ready = _ready(task, start)
+        row = ready if isinstance(ready, dict) else _run_ready(task, ready, Path(folder))
+    return _timed(row, time.perf_counter() - start, time.process_time() - cpu, 1)
+
+
+def run_batch(tasks: Sequence[PointTask]) -> list[dict[str, Any]]:
+    """Run several points on a worker as one batch; their rows in order (failures are rows).
+
+    The points whose plants share the true robot (:func:`~ilccf_cli.plant.same_plant`) and the
+    path length run in lockstep, one plant pass per tick for all (``plant.Lockstep``); the
+    others run alone after them. Each point's run, file and row are those it gets alone (its
+    signals bit for bit); the batch's wall and CPU time are shared equally by its points.
+    """
+    start, cpu = time.perf_counter(), time.process_time()
+    rows: list[dict[str, Any] | None] = [None] * len(tasks)
+    with (
+        threadpool_limits(limits=1, user_api="blas"),
+        _quiet(),
+        tempfile.TemporaryDirectory(prefix=_point_prefix()) as folder,
+    ):
+        ready: dict[int, Any] = {}
+        for i, task in enumerate(tasks):
+            got = _ready(task, start)
+            if isinstance(got, dict):
+                rows[i] = got
+            else:
+                ready[i] = got
+        together, plants = _compatible(ready)
+        if len(together) > 1:
+            lockstep = Lockstep(plants)
+            works = [
+                (lambda i=i, n=n: _run_ready(tasks[i], ready[i], Path(folder), lockstep.member(n)))
+                for n, i in enumerate(together)
+            ]
+            for i, got in zip(together, run_together(lockstep, works), strict=True):
+                rows[i] = (
+                    got
+                    if isinstance(got, dict)
+                    else failed_row(tasks[i], f"{type(got).__name__}: {got}")
                 )
-            out = Path(folder) / f"{task.name}.h5"
-            executions = loaded.config.learning.iterations + 1
-            outcome = record_run(prepared, out, learn=True, executions=executions)
-            summary = summarize(_recorded(prepared, out, outcome))
-            floor = float(prepared.floor_mm)  # the run file's measurement_floor_mm
-            row |= {"status": summary.status, "message": summary.message}
-            row |= metrics_row(summary, floor)
-            if task.keep_run:
-                row["run_file"] = out.read_bytes()
+        for i in ready:
+            if rows[i] is None:
+                rows[i] = _run_ready(tasks[i], ready[i], Path(folder))
+    n = len(tasks)
+    wall, spent = time.perf_counter() - start, time.process_time() - cpu
+    return [_timed(row, wall / n, spent / n, n) for row in rows if row is not None]
+
+
+def _compatible(ready: dict[int, Any]) -> tuple[list[int], list[Any]]:
+    """The points that can run in lockstep with the first batchable one, and their plants."""
+    together: list[int] = []
+    plants: list[Any] = []
+    for i, prepared in ready.items():
+        sim = prepared.loaded.config.simulation
+        plant = make_plant(prepared.scenario, sim.substeps, sim.engine)
+        if not batchable(plant):
+            continue
+        samples = prepared.scenario.path.samples
+        if not plants or (
+            same_plant(plants[0], plant) and samples == ready[together[0]].scenario.path.samples
+        ):
+            together.append(i)
+            plants.append(plant)
+    return together, plants
+
+
+def _ready(task: PointTask, start: float) -> Any:
+    """The prepared point of ``task``, or its failed row (bad input, another config)."""
+    try:
+        loaded = load_experiment(Path(task.experiment), parse_overrides(task.overrides))
+        # Robot, path and floors are shared with the worker's earlier points where their
+        # config content agrees (experiment._shared); the regulator files go to loaded.texts.
+        prepared = prepare(loaded, process_preparation())
     except Exception as exc:  # a failed point is a row; the sweep goes on
         return failed_row(task, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
-    row["wall_time_s"] = time.perf_counter() - start
-    row["cpu_time_s"] = time.process_time() - cpu
-    row["worker"] = socket.gethostname()
-    row["finished_utc"] = datetime.now(UTC).isoformat(timespec="seconds")
+    digest = config_hash(loaded.texts)
+    if digest != task.config_hash:
+        return failed_row(
+            task,
+            f"the config files on worker {socket.gethostname()} differ from those where "
+            f"the sweep started (hash {digest}, expected {task.config_hash}): workers "
+            "need the same files at the same paths",
+            time.perf_counter() - start,
+        )
+    return prepared
+
+
+def _run_ready(task: PointTask, prepared: Any, folder: Path, plant: Any = None) -> dict[str, Any]:
+    """Run a prepared point into a run file in ``folder`` and summarize it as its row."""
+    start = time.perf_counter()
+    row: dict[str, Any] = base_row(task)
+    try:
+        own = folder / str(task.index)  # a batch's points share the worker's folder
+        own.mkdir(exist_ok=True)
+        out = own / f"{task.name}.h5"
+        executions = prepared.loaded.config.learning.iterations + 1
+        outcome = record_run(prepared, out, learn=True, executions=executions, plant=plant)
+        summary = summarize(_recorded(prepared, out, outcome))
+        floor = float(prepared.floor_mm)  # the run file's measurement_floor_mm
+        row |= {"status": summary.status, "message": summary.message}
+        row |= metrics_row(summary, floor)
+        if task.keep_run:
+            row["run_file"] = out.read_bytes()
+    except Exception as exc:  # a failed point is a row; the sweep goes on
+        return failed_row(task, f"{type(exc).__name__}: {exc}", time.perf_counter() - start)
     return row
+
+
+def _timed(row: dict[str, Any], wall: float, cpu: float, points: int) -> dict[str, Any]:
+    """``row`` with its worker-side timing (a failed row keeps the time it had)."""
+    if row.get("status") == "failed":
+        return row | {"batch_points": points}
+    return row | {
+        "wall_time_s": wall,
+        "cpu_time_s": cpu,
+        "worker": socket.gethostname(),
+        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "batch_points": points,
+    }
 
 
 _ADDRESS = re.compile(
@@ -525,6 +619,8 @@ def _sweep_into(
                     on_row,
                     on_start,
                     runs=out / "runs" if keep_runs else None,
+                    run_batch=None if _no_batch() else run_batch,
+                    workers=max(n_workers, 1),
                 )
     finally:
         if client is not None:

@@ -26,6 +26,7 @@ from ilccf_cli._signals import INTERRUPTS
 from ilccf_cli.errors import DivergenceError
 from ilccf_cli.experiment._prepare import Prepared
 from ilccf_cli.experiment._run import Execution, RunSettings, run
+from ilccf_cli.plant import Plant
 from ilccf_cli.storage import RunWriter
 
 
@@ -196,6 +197,7 @@ def record_run(
     executions: int,
     on_sample: Callable[[int, int], None] | None = None,
     on_execution: Callable[[Execution], None] | None = None,
+    plant: Plant | None = None,
 ) -> RunOutcome:
     """Run ``executions`` executions of a prepared experiment into the run file ``output``.
 
@@ -211,6 +213,8 @@ def record_run(
         Executions to run (the baseline included).
     on_sample, on_execution : callable, optional
         Progress: (execution index, sample) during a pass; each execution once it is stored.
+    plant : Plant, optional
+        The plant to run on (default: the scenario's; see :func:`run`).
 
     Returns
     -------
@@ -247,7 +251,7 @@ def record_run(
         INTERRUPTS.check()
 
     try:
-        run(prepared.scenario, settings, design, regulator, stored, measurement, on_sample)
+        run(prepared.scenario, settings, design, regulator, stored, measurement, on_sample, plant)
     except DivergenceError as exc:
         message = f"{config.name}: diverged: {exc}"
         kept = writer.finish("diverged", message)

@@ -32,6 +32,7 @@ from ilccf_cli.path import (
 from ilccf_cli.plant import (
     IdealMeasurement,
     Measurement,
+    Plant,
     PlantResponse,
     make_plant,
 )
@@ -180,6 +181,7 @@ def run(
     on_execution: Callable[[Execution], None],
     measurement: Measurement | None = None,
     on_sample: Callable[[int, int], None] | None = None,
+    plant: Plant | None = None,
 ) -> list[Execution]:
     """Run ``settings.executions`` executions; learn between them if ``settings.learn``.
 
@@ -200,6 +202,9 @@ def run(
         The measurement stage (ideal if omitted).
     on_sample : callable, optional
         Progress callback (execution index, sample).
+    plant : Plant, optional
+        The plant to run on (default: the scenario's, on ``settings.engine``); a sweep's batch
+        hands each run its member of a :class:`~ilccf_cli.plant.Lockstep`.
 
     Raises
     ------
@@ -212,7 +217,8 @@ def run(
     path = scenario.path
     T = path.samples
     measurement = measurement or IdealMeasurement()
-    plant = make_plant(scenario, settings.substeps, settings.engine)
+    if plant is None:
+        plant = make_plant(scenario, settings.substeps, settings.engine)
     time = np.arange(T + 1, dtype=float) * scenario.ts
     r = path.q[:T].copy()
     q0, v0 = path.q[0].copy(), np.zeros(scenario.true_robot.m)

@@ -6,6 +6,7 @@ engine: :class:`PinocchioPlant`, :class:`MujocoPlant`). The measurement stage an
 measurement floors live here too.
 """
 
+from ilccf_cli.plant._batch import Lockstep, batchable, run_batch, run_together, same_plant
 from ilccf_cli.plant._floors import (
     component_floor,
     measurement_floor_mm,
@@ -30,6 +31,11 @@ from ilccf_cli.plant._servo import ComputedTorqueServo, ServoLaw
 
 __all__ = [
     "COULOMB_LAWS",
+    "Lockstep",
+    "batchable",
+    "run_batch",
+    "run_together",
+    "same_plant",
     "MujocoPlant",
     "PLANTS",
     "ComputedTorqueServo",

@@ -1,9 +1,12 @@
 """Sweeps and Monte Carlo studies: sweep files, points on Dask distributed, the results table."""
 
 from ilccf_cli.sweep._engine import (
+    MAX_BATCH,
     Outcome,
     PointTask,
     base_row,
+    batch_key,
+    batches,
     config_hash,
     effective_texts,
     failed_row,
@@ -29,6 +32,7 @@ from ilccf_cli.sweep._table import (
 __all__ = [
     "CSV",
     "FINAL",
+    "MAX_BATCH",
     "META",
     "PARQUET",
     "RUN_COLUMNS",
@@ -37,6 +41,8 @@ __all__ = [
     "PointTask",
     "Sweep",
     "base_row",
+    "batch_key",
+    "batches",
     "config_hash",
     "effective_texts",
     "failed_row",

@@ -16,6 +16,13 @@ as it arrives. Decisions written once here:
 - **A failed task is a row**: an exception in a task, or a worker that died under it (Dask
   retries a task whose worker dies, then raises ``KilledWorker``), becomes a ``failed`` row with
   the message; the other points go on.
+- **Points that share the true robot run as one batch** when a ``run_batch`` is given: one task
+  runs them in lockstep, one plant pass per tick for all of them (``plant._batch``; each point's
+  signals are those of the point alone, bit for bit). :func:`batch_key` says which points may
+  share a batch, :func:`batches` cuts them into batches (at most :data:`MAX_BATCH` points, and at
+  least two batches per worker, so that no worker idles while another runs everything and a
+  killed sweep keeps the batches finished before it). The rows of a batch are recorded one by
+  one when it ends; a point of a batch that fails or diverges is its own row, as alone.
 """
 
 from __future__ import annotations
@@ -60,6 +67,7 @@ class PointTask:
     name : the run name (experiment name + override suffix).
     config_hash : content hash of the effective config, as computed where the sweep started.
     keep_run : return the run file's bytes with the row.
+    batch_key : points with the same non-empty key may run in one batch (:func:`batch_key`).
     """
 
     index: int
@@ -69,6 +77,7 @@ class PointTask:
     name: str
     config_hash: str
     keep_run: bool = False
+    batch_key: str = ""
 
 
 def config_hash(texts: dict[str, str]) -> str:
@@ -103,6 +112,67 @@ def effective_texts(loaded: LoadedExperiment) -> dict[str, str]:
     return texts
 
 
+#: Points of one batch at most: beyond about 9 the plant's gain per point hardly grows, and
+#: a batch is the unit a killed sweep loses.
+MAX_BATCH = 16
+
+
+def batch_key(loaded: LoadedExperiment) -> str:
+    """Key of the true robot a point simulates: points with one key may share a batch ("" never).
+
+    The URDF's bytes, every robot field but ``gains`` and ``uncertainty`` (which enter the servo
+    and the nominal model, per point in a batch), every path field (its length and sample time)
+    and the simulation section. Only the pinocchio engine batches. The worker checks the plants
+    themselves again (:func:`~ilccf_cli.plant.same_plant`) and runs a point that does not fit
+    alone: the key only groups, it never decides a result.
+    """
+    config = loaded.config
+    if config.simulation.engine != "pinocchio":
+        return ""
+    robot = loaded.robot.model_dump(mode="python", exclude={"gains", "uncertainty"})
+    digest = hashlib.sha256(loaded.urdf_file.read_bytes()).hexdigest()
+    blob = json.dumps(
+        [
+            digest,
+            robot,
+            loaded.path.model_dump(mode="python"),
+            config.simulation.model_dump(mode="python"),
+        ],
+        sort_keys=True,
+        default=repr,
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def batches(
+    tasks: Sequence[PointTask], workers: int, cap: int = MAX_BATCH
+) -> list[list[PointTask]]:
+    """The tasks cut into batches: same ``batch_key``, in point order, evenly sized.
+
+    A key's n points become max(min(n, 2 workers), ceil(n / cap)) batches of sizes differing by
+    at most one (at least two batches per worker while there are points for them, at most
+    ``cap`` points a batch); a task without a key is a batch of its own. Batches come in the
+    order of their first point.
+    """
+    groups: dict[str, list[PointTask]] = {}
+    out: list[list[PointTask]] = []
+    for task in tasks:
+        if task.batch_key:
+            groups.setdefault(task.batch_key, []).append(task)
+        else:
+            out.append([task])
+    for same in groups.values():
+        n = len(same)
+        count = max(min(n, 2 * max(workers, 1)), -(-n // cap))
+        size, extra = divmod(n, count)
+        start = 0
+        for i in range(count):
+            end = start + size + (1 if i < extra else 0)
+            out.append(same[start:end])
+            start = end
+    return sorted(out, key=lambda batch: batch[0].index)
+
+
 def plan(sweep: Sweep, keep_runs: bool = False) -> list[PointTask]:
     """Load and validate every point of ``sweep`` (InputError naming the point) and hash it."""
     experiment = sweep.experiment.resolve()
@@ -122,6 +192,7 @@ def plan(sweep: Sweep, keep_runs: bool = False) -> list[PointTask]:
                 loaded.config.name,
                 config_hash(texts),
                 keep_run=keep_runs,
+                batch_key=batch_key(loaded),
             )
         )
     return tasks
@@ -167,6 +238,8 @@ def run_sweep(
     on_row: Callable[[Row], None] = lambda row: None,
     on_start: Callable[[int, int], None] = lambda total, skipped: None,
     runs: Path | None = None,
+    run_batch: Callable[[Sequence[PointTask]], list[Row]] | None = None,
+    workers: int = 1,
 ) -> Outcome:
     """Run the tasks not already in ``previous`` on ``client``; record the table after each.
 
@@ -189,6 +262,11 @@ def run_sweep(
     runs : Path, optional
         Folder for the run files the tasks return (``keep_run``), one per point
         (:func:`run_file_name`); the row's ``run_file`` names it.
+    run_batch : callable, optional
+        Runs several tasks in one batch on a worker and returns their rows in order (must be
+        importable there); None runs every point alone.
+    workers : int
+        Workers of ``client`` (the batches are cut for them, :func:`batches`).
 
     Returns
     -------
@@ -211,31 +289,52 @@ def run_sweep(
     on_start(len(tasks), len(rows))
     if rows:
         record([rows[i] for i in sorted(rows)])
-    futures = {
-        client.submit(run_point, task, key=f"ilccf-point-{task.index}-{task.config_hash}"): task
-        for task in pending
-    }
+    futures: dict[Any, list[PointTask]] = {}
+    for batch in batches(pending, workers) if run_batch is not None else [[t] for t in pending]:
+        first = batch[0]
+        if len(batch) == 1:
+            key = f"ilccf-point-{first.index}-{first.config_hash}"
+            futures[client.submit(run_point, first, key=key)] = batch
+        else:
+            digest = hashlib.sha256("".join(t.config_hash for t in batch).encode()).hexdigest()
+            key = f"ilccf-batch-{first.index}-{len(batch)}-{digest[:16]}"
+            futures[client.submit(run_batch, batch, key=key)] = batch
     for future in as_completed(futures) if futures else ():
-        task = futures[future]
+        batch = futures[future]
         try:
-            row = future.result()
+            result = future.result()
+            got = [result] if len(batch) == 1 else list(result)
         except Exception as exc:  # the task raised, or its worker died (KilledWorker)
-            row = failed_row(task, f"{type(exc).__name__}: {exc}")
+            got = [failed_row(task, f"{type(exc).__name__}: {exc}") for task in batch]
         finally:
             future.release()
-        blob = row.pop("run_file", None)
-        if blob is not None and runs is not None:
-            for t in by_hash[task.config_hash]:
-                kept = write_run_file(runs, run_file_name(t, len(tasks)), blob)
-                rows_files[t.index] = f"{runs.name}/{kept.name}"
-        for t in by_hash[task.config_hash]:
-            rows[t.index] = _relabel(row, t)
-            if t.index in rows_files:
-                rows[t.index]["run_file"] = rows_files[t.index]
-        record([rows[i] for i in sorted(rows)])
-        on_row(row)
+        for task, row in zip(batch, got, strict=True):
+            _take(task, row, by_hash, rows, rows_files, runs, len(tasks))
+            record([rows[i] for i in sorted(rows)])
+            on_row(row)
     ran = sum(len(by_hash[t.config_hash]) for t in pending)
     return Outcome(rows, ran=len(pending), skipped=len(tasks) - ran)
+
+
+def _take(
+    task: PointTask,
+    row: Row,
+    by_hash: dict[str, list[PointTask]],
+    rows: dict[int, Row],
+    rows_files: dict[int, str],
+    runs: Path | None,
+    points: int,
+) -> None:
+    """Enter ``task``'s row (and its kept run file) for every point of its config."""
+    blob = row.pop("run_file", None)
+    if blob is not None and runs is not None:
+        for t in by_hash[task.config_hash]:
+            kept = write_run_file(runs, run_file_name(t, points), blob)
+            rows_files[t.index] = f"{runs.name}/{kept.name}"
+    for t in by_hash[task.config_hash]:
+        rows[t.index] = _relabel(row, t)
+        if t.index in rows_files:
+            rows[t.index]["run_file"] = rows_files[t.index]
 
 
 def run_file_name(task: PointTask, points: int) -> str:

@@ -22,7 +22,8 @@ A row holds the point's parameters (one column per axis, named by its KEY), ``po
   ``admissible_per_execution``, ``local_divergence_m1_per_execution`` and ``_m2_``;
 - ``wall_time_s`` (load, prepare, run and summary of the point on its worker), ``cpu_time_s``
   (the worker process's CPU time over the same span: below the wall time when the worker waited
-  for a core), ``worker``, ``finished_utc``.
+  for a core), ``worker``, ``finished_utc``; ``batch_points``, the points of the batch the point
+  ran in (1: alone), whose wall and CPU time the batch's points share equally.
 
 Both files are written to temporary names (with the writer's pid) and renamed over the old ones
 only when both are whole, so a killed sweep or a full disk never leaves a half-written table or a
@@ -54,7 +55,7 @@ _KINDS = ("grid", "zip", "monte-carlo")
 #: statuses of rows that are results (a resumed sweep skips them); "failed" rows are run again.
 FINAL = ("complete", "diverged")
 #: columns that differ between two runs of the same point (not results).
-RUN_COLUMNS = ("wall_time_s", "cpu_time_s", "worker", "finished_utc")
+RUN_COLUMNS = ("wall_time_s", "cpu_time_s", "worker", "finished_utc", "batch_points")
 
 
 def _metrics(prefix: str, m: ExecutionMetrics | None) -> dict[str, Any]:
