@@ -3,6 +3,7 @@
 1. ``configs/sweeps/case1_rho.toml`` on one worker (the whole ``ilccf sweep -w 1`` command)
    against a bare Python RK4 loop over pinocchio for the same ticks (9 points x 7 executions x
    1792 ticks; per tick 4 ``aba`` + 1 ``rnea``, PD on computed torque), alternated. Goal <= 2.0x.
+   Beside it the same sweep with ``ILCCF_NO_BATCH=1`` (every point alone, as before batching).
 2. ``configs/sweeps/case5_per_link_mc.toml``: points per minute of one worker, this checkout
    against the code of ``--old`` (default 851a5cc, checked out into a temporary worktree),
    alternated, on the first ``--draws`` draws of the sweep (the same points: the benchmark checks
@@ -145,7 +146,9 @@ def median_ratio(a: list[float], b: list[float]) -> float:
 def section_sweep(repeats: int, cache: Path) -> None:
     print(f"1. {CASE1_RHO.relative_to(ROOT)} on 1 worker against a bare RK4 loop ({load()})")
     env = environment(ROOT / "src", cache)
+    alone_env = dict(env, ILCCF_NO_BATCH="1")
     sweep_wall, sweep_cpu, loop_wall, loop_cpu = [], [], [], []
+    alone_wall, alone_cpu = [], []
     with tempfile.TemporaryDirectory() as tmp:
         timed(ilccf("validate", str(CASE1)), env)  # fills the path cache
         for i in range(repeats):
@@ -156,9 +159,18 @@ def section_sweep(repeats: int, cache: Path) -> None:
             wall, cpu = bare_loop(SWEEP_TICKS)
             loop_wall.append(wall)
             loop_cpu.append(cpu)
+            out = Path(tmp) / f"a{i}"
+            command = ilccf("sweep", str(CASE1_RHO), "-w", "1", "-d", str(out))
+            wall, cpu, _ = timed(command, alone_env)
+            alone_wall.append(wall)
+            alone_cpu.append(cpu)
     print(
         f"  sweep (whole command)   wall {statistics.median(sweep_wall):7.2f} s   "
         f"CPU {statistics.median(sweep_cpu):7.2f} s"
+    )
+    print(
+        f"  sweep, every point alone (ILCCF_NO_BATCH=1) wall {statistics.median(alone_wall):7.2f} s"
+        f"   CPU {statistics.median(alone_cpu):7.2f} s"
     )
     print(
         f"  bare loop ({SWEEP_TICKS} ticks) wall {statistics.median(loop_wall):7.2f} s   "
@@ -167,6 +179,10 @@ def section_sweep(repeats: int, cache: Path) -> None:
     print(
         f"  ratio sweep / bare loop: wall {median_ratio(sweep_wall, loop_wall):.2f}x, "
         f"CPU {median_ratio(sweep_cpu, loop_cpu):.2f}x   (goal <= 2.0x; {load()})"
+    )
+    print(
+        f"  ratio alone / batched: wall {median_ratio(alone_wall, sweep_wall):.2f}x, "
+        f"CPU {median_ratio(alone_cpu, sweep_cpu):.2f}x"
     )
 
 

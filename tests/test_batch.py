@@ -196,3 +196,47 @@ def test_batches_cut_by_key_in_point_order_two_per_worker_at_most_cap() -> None:
     # fewer points than two per worker: every point alone
     assert [len(b) for b in batches(many[:3], workers=2)] == [1, 1, 1]
     assert sorted(t.index for b in batches(tasks, workers=3) for t in b) == list(range(12))
+
+
+def fake_point(task: PointTask) -> dict:
+    """Stand-in for run_point: a row from the parameters."""
+    from ilccf_cli.sweep import base_row
+
+    return {**base_row(task), "status": "complete", "message": "", "y": 2 * task.params["x"]}
+
+
+def fake_batch(tasks: list[PointTask]) -> list[dict]:
+    """Stand-in for run_batch: the rows alone would give, or a failure of the whole batch."""
+    if any(t.params["x"] == 3 for t in tasks):
+        raise RuntimeError("boom")
+    return [fake_point(t) | {"batch_points": len(tasks)} for t in tasks]
+
+
+def test_engine_records_a_batch_point_by_point_and_a_failed_batch_as_failed_rows() -> None:
+    from distributed import Client
+
+    from ilccf_cli.sweep import run_sweep
+
+    def task(i: int, x: int) -> PointTask:
+        return PointTask(i, {"x": x}, (f"x={x}",), "e.toml", f"n{x}", f"h{i}", batch_key="k")
+
+    tasks = [task(i, x) for i, x in enumerate([1, 2, 4, 5, 3, 6])]
+    tables: list[list[dict]] = []
+    with Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as c:
+        outcome = run_sweep(
+            c,
+            tasks,
+            fake_point,
+            [],
+            lambda rows: tables.append(list(rows)),
+            run_batch=fake_batch,
+            workers=1,
+        )
+    rows = outcome.rows
+    assert outcome.ran == 6
+    # batches [0, 1, 2] and [3, 4, 5]: the first ran together, the second failed as a whole
+    assert [rows[i]["y"] for i in range(3)] == [2, 4, 8]
+    assert [rows[i]["batch_points"] for i in range(3)] == [3, 3, 3]
+    assert all(rows[i]["status"] == "failed" for i in range(3, 6))
+    assert rows[3]["message"] == "RuntimeError: boom"
+    assert [len(t) for t in tables] == [1, 2, 3, 4, 5, 6]  # the table after every point
