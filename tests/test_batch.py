@@ -23,7 +23,7 @@ from ilccf_cli.errors import DivergenceError
 from ilccf_cli.plant import PinocchioPlant, build_measurement, run_batch
 from ilccf_cli.plant._batch import Request
 from ilccf_cli.scenario import build_scenario
-from ilccf_cli.sweep import RUN_COLUMNS, PointTask, batch_key, batches, load_sweep, plan
+from ilccf_cli.sweep import MAX_BATCH, RUN_COLUMNS, PointTask, batch_key, batches, load_sweep, plan
 from tests.conftest import CONFIGS
 
 CASE1 = CONFIGS / "experiments/case1_fixed_rho025.toml"
@@ -193,6 +193,7 @@ def test_batches_cut_by_key_in_point_order_two_per_worker_at_most_cap() -> None:
     assert [len(b) for b in batches(tasks, workers=2) if b[0].batch_key == "a"] == [3, 3, 2, 2]
     many = [task(i, "a") for i in range(40)]
     assert [len(b) for b in batches(many, workers=1, cap=16)] == [14, 13, 13]
+    assert MAX_BATCH == 9 and [len(b) for b in batches(many, workers=1)] == [8] * 5  # ceil(40/9)
     # fewer points than two per worker: every point alone
     assert [len(b) for b in batches(many[:3], workers=2)] == [1, 1, 1]
     assert sorted(t.index for b in batches(tasks, workers=3) for t in b) == list(range(12))

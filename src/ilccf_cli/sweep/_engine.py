@@ -112,9 +112,10 @@ def effective_texts(loaded: LoadedExperiment) -> dict[str, str]:
     return texts
 
 
-#: Points of one batch at most: beyond about 9 the plant's gain per point hardly grows, and
-#: a batch is the unit a killed sweep loses.
-MAX_BATCH = 16
+#: Points of one batch at most: the plant pass of 9 Case 1 points is 1.74x faster than 9 single
+#: ones, of 16 only 1.86x; a batch's runs are all in memory at once (each run keeps its executions,
+#: about 1 MB each for Case 1) and a batch is the unit a killed sweep loses.
+MAX_BATCH = 9
 
 
 def batch_key(loaded: LoadedExperiment) -> str:
