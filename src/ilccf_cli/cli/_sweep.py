@@ -93,9 +93,17 @@ def _quiet() -> Iterator[None]:
         console.quiet, err_console.quiet = saved
 
 
+#: ``ILCCF_NO_BATCH`` values that leave batching on (any other value turns it off).
+_BATCH_ON_VALUES = frozenset({"", "0", "false", "no", "off"})
+
+
 def _no_batch() -> bool:
-    """``ILCCF_NO_BATCH=1``: run every point alone (to compare; the results are the same)."""
-    return os.environ.get("ILCCF_NO_BATCH", "").strip() not in ("", "0")
+    """``ILCCF_NO_BATCH=1``: run every point alone (to compare; the results are the same).
+
+    Read as ``ILCCF_NO_CACHE`` is: unset, empty, ``0``, ``false``, ``no`` or ``off`` (any case)
+    leave batching on, any other value turns it off.
+    """
+    return os.environ.get("ILCCF_NO_BATCH", "").strip().lower() not in _BATCH_ON_VALUES
 
 
 def _point_prefix() -> str:
