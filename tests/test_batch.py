@@ -241,3 +241,36 @@ def test_engine_records_a_batch_point_by_point_and_a_failed_batch_as_failed_rows
     assert all(rows[i]["status"] == "failed" for i in range(3, 6))
     assert rows[3]["message"] == "RuntimeError: boom"
     assert [len(t) for t in tables] == [1, 2, 3, 4, 5, 6]  # the table after every point
+
+
+@pytest.mark.slow
+def test_a_point_without_its_run_file_kept_has_the_row_of_the_point_with_it(
+    tmp_path: Path,
+) -> None:
+    from ilccf_cli.cli._sweep import run_point
+
+    sweep = tmp_path / "designs.toml"
+    sweep.write_text(
+        f"""
+name = "designs"
+experiment = "{PAPER}"
+kind = "zip"
+set = {{ "path.sample_time_s" = 0.002, "robot.servo.rate_hz" = 1000.0 }}
+
+[axes]
+"learning.design" = ["paper", "robust"]
+"learning.iterations" = [2, 1]
+"""
+    )
+    kept = plan(load_sweep(sweep), keep_runs=True)
+    without = plan(load_sweep(sweep), keep_runs=False)
+    statuses = []
+    for a, b in zip(kept, without, strict=True):
+        x, y = run_point(a), run_point(b)
+        assert "run_file" in x and "run_file" not in y
+        x.pop("run_file")
+        assert {k: v for k, v in x.items() if k not in RUN_COLUMNS} == {
+            k: v for k, v in y.items() if k not in RUN_COLUMNS
+        }
+        statuses.append(y["status"])
+    assert statuses == ["diverged", "complete"]

@@ -1,10 +1,11 @@
 """``ilccf sweep``: run the points of a sweep file on Dask distributed into one results table.
 
 Each point runs on a worker as ``ilccf learn EXPERIMENT --set …`` would: the experiment is loaded
-with the point's overrides, prepared, and run by ``experiment.record_run`` (hence the same ``run``)
-into a run file in a temporary folder, which is then summarized as ``ilccf report --json`` does.
-Running through the run file, not from the executions in memory, makes the row's metrics those
-of ``report`` by construction; writing it costs little beside the run.
+with the point's overrides, prepared, and run by ``experiment.record_run`` (hence the same ``run``),
+and its row is summarized from the execution records as ``ilccf report --json`` summarizes a run
+file (the same numbers: ``tests/test_throughput.py``). The run file is written, into a temporary
+folder, only with ``--keep-runs`` (``tests/test_batch.py``: the rows are the same without it).
+Points that share the true robot run as one batch (:func:`run_batch`).
 """
 
 from __future__ import annotations
@@ -220,7 +221,11 @@ def _run_ready(task: PointTask, prepared: Any, folder: Path, plant: Any = None) 
         own.mkdir(exist_ok=True)
         out = own / f"{task.name}.h5"
         executions = prepared.loaded.config.learning.iterations + 1
-        outcome = record_run(prepared, out, learn=True, executions=executions, plant=plant)
+        # Without --keep-runs no run file is written: the row comes from the execution records
+        # (the numbers of the file read back), and a run with no completed execution is the
+        # same missing file either way.
+        kept = out if task.keep_run else None
+        outcome = record_run(prepared, kept, learn=True, executions=executions, plant=plant)
         summary = summarize(_recorded(prepared, out, outcome))
         floor = float(prepared.floor_mm)  # the run file's measurement_floor_mm
         row |= {"status": summary.status, "message": summary.message}

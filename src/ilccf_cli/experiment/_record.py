@@ -190,9 +190,33 @@ class RunOutcome:
     error: DivergenceError | None = None
 
 
+class _NoFile:
+    """What :func:`record_run` writes to without a run file: it counts the executions.
+
+    For a sweep point whose run file is not kept: its row is summarized from the execution
+    records (the numbers of the file read back, ``tests/test_throughput.py``), so the file,
+    about a tenth of a point's CPU, need not be written.
+    """
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def add(self, index: int, datasets: dict[str, Any], attrs: dict[str, Any]) -> None:
+        self.count += 1
+
+    def set_root(self, key: str, value: Any) -> None:
+        """Nothing to set."""
+
+    def finish(self, status: str, message: str = "") -> bool:
+        return self.count > 0
+
+    def abandon(self) -> str:
+        return "no run file written (none asked for)"
+
+
 def record_run(
     prepared: Prepared,
-    output: Path,
+    output: Path | None,
     learn: bool,
     executions: int,
     on_sample: Callable[[int, int], None] | None = None,
@@ -205,8 +229,10 @@ def record_run(
     ----------
     prepared : Prepared
         The experiment, ready to run (:func:`~ilccf_cli.experiment.prepare`).
-    output : Path
-        The run file (replaced atomically when the run ends; see :class:`RunWriter`).
+    output : Path or None
+        The run file (replaced atomically when the run ends; see :class:`RunWriter`); None
+        writes none (the outcome's executions are the records; ``kept`` says whether an
+        execution completed).
     learn : bool
         Learn between executions (``learn``), or run them all with r = q_d (``simulate``).
     executions : int
@@ -232,10 +258,15 @@ def record_run(
     regulator = prepared.regulator if learn else None
     settings = prepared.settings(executions, learn)
     measurement = prepared.measurement()
-    layout = run_layout(prepared, learn, settings)
     done: list[Execution] = []
     INTERRUPTS.check()
-    writer = RunWriter(output, layout.attrs, layout.path, layout.limits, layout.labels)
+    writer: RunWriter | _NoFile
+    if output is None:
+        writer = _NoFile()
+    else:
+        layout = run_layout(prepared, learn, settings)
+        writer = RunWriter(output, layout.attrs, layout.path, layout.limits, layout.labels)
+    to_file = output is not None
     # A signal waits for the next safe point (INTERRUPTS.check); a second one stops at once and
     # leaves the file readable, also while it is being closed below.
     INTERRUPTS.hook(writer.abandon)
@@ -244,7 +275,10 @@ def record_run(
         if e.universes is not None:
             writer.set_root("universes", np.asarray(e.universes))
             writer.set_root("universes_source", "baseline")
-        writer.add(e.index, execution_datasets(e), execution_attrs(e))
+        if to_file:
+            writer.add(e.index, execution_datasets(e), execution_attrs(e))
+        else:
+            writer.add(e.index, {}, {})
         done.append(e)
         if on_execution is not None:
             on_execution(e)
