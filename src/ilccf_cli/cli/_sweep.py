@@ -179,7 +179,7 @@ def _compatible(ready: dict[int, Any]) -> tuple[list[int], list[Any]]:
     plants: list[Any] = []
     for i, prepared in ready.items():
         sim = prepared.loaded.config.simulation
-        plant = make_plant(prepared.scenario, sim.substeps, sim.engine)
+        plant: Any = make_plant(prepared.scenario, sim.substeps, sim.engine)
         if not batchable(plant):
             continue
         samples = prepared.scenario.path.samples

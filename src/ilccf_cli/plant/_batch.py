@@ -208,7 +208,7 @@ def _pass(requests: Sequence[Request], T: int, m: int) -> tuple[FloatArray, Floa
     ]
     stage1, stage2, stage3, stage4 = stages
 
-    def accelerations(rows: list[tuple[FloatArray, ...]]) -> None:
+    def accelerations(rows: Sequence[tuple[FloatArray, ...]]) -> None:
         for q_b, v_b, tau_b, a_b in rows:
             a_b[:] = aba(model_t, data_t, q_b, v_b, tau_b)
 
