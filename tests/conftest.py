@@ -175,9 +175,21 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     """Mark ``slow`` every test whose fixtures include a long one, so ``-m "not slow"`` is fast.
 
     Under pytest-xdist (``--dist loadgroup``, pyproject.toml) the tests of one module go to one
-    worker, so that a module's fixtures (a sweep, a path) are made once.
+    worker, so that a module's fixtures (a sweep, a path) are made once. The order keeps the
+    workers busy while one of them makes the standard runs (minutes): the first module that
+    needs them goes first, the other modules that need them go last.
     """
+    long: set[str] = set()
     for item in items:
+        module = item.nodeid.split("::")[0]
         if LONG_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
-        item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+            long.add(module)
+        item.add_marker(pytest.mark.xdist_group(module))
+    first = next((i.nodeid.split("::")[0] for i in items if i.nodeid.split("::")[0] in long), None)
+
+    def place(item: pytest.Item) -> int:
+        module = item.nodeid.split("::")[0]
+        return 0 if module == first else 2 if module in long else 1
+
+    items.sort(key=place)  # stable: the order within each module stays

@@ -897,7 +897,8 @@ def point_folders() -> set[str]:
 def test_a_signal_during_a_sweep_is_one_line_and_leaves_a_whole_table(
     tmp_path: Path, signum: int, delay: float
 ) -> None:
-    file = tiny_sweep(tmp_path, '"regulator.rho" = [0.2, 0.3, 0.4]')
+    # 9 points (about 10 s on one worker here), so that the signal at 6 s lands inside the sweep
+    file = tiny_sweep(tmp_path, '"regulator.rho" = [0.2, 0.3, 0.4]\nlearning.n_e = [20, 30, 40]')
     out = tmp_path / "out"
     before = point_folders()
     proc = started_sweep(file, out)
@@ -915,7 +916,7 @@ def test_a_signal_during_a_sweep_is_one_line_and_leaves_a_whole_table(
         rows = read_table(out)
         assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == [".lock"]
         assert all(r["status"] == "complete" for r in rows)
-        assert f"{len(rows)} of 3 point(s)" in stderr
+        assert f"{len(rows)} of 9 point(s)" in stderr
     else:
         assert "nothing recorded" in stderr
 
@@ -935,14 +936,21 @@ def test_a_sweep_on_a_full_disk_is_exit_4_and_leaves_nothing(tiny_disk: Path) ->
 def test_a_killed_worker_is_a_failed_row_without_a_dask_log_line(tmp_path: Path) -> None:
     psutil = pytest.importorskip("psutil")
     file = tiny_sweep(tmp_path, '"regulator.rho" = [0.2]')
-    proc = started_sweep(file, tmp_path / "out")
+    # --keep-runs: the point writes its run file in its ilccf-point folder while it runs, which
+    # tells the busy worker (without it a point writes no file and is over in half a second)
+    proc = started_sweep(file, tmp_path / "out", "--keep-runs")
     deadline = time.monotonic() + 60
     killed = False
     while not killed and time.monotonic() < deadline and proc.poll() is None:
         for child in psutil.Process(proc.pid).children(recursive=True):
-            if any("ilccf-point" in f.path for f in child.open_files()) or (
-                child.cpu_percent(0.05) > 20 and "resource_tracker" not in " ".join(child.cmdline())
-            ):
+            try:  # a child may end (or be a zombie) between the listing and the look at it
+                busy = any("ilccf-point" in f.path for f in child.open_files()) or (
+                    child.cpu_percent(0.05) > 20
+                    and "resource_tracker" not in " ".join(child.cmdline())
+                )
+            except psutil.Error:
+                continue
+            if busy:
                 child.kill()
                 killed = True
                 break
