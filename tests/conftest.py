@@ -177,7 +177,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     Under pytest-xdist (``--dist loadgroup``, pyproject.toml) the tests of one module go to one
     worker, so that a module's fixtures (a sweep, a path) are made once. The order keeps the
     workers busy while one of them makes the standard runs (minutes): the first module that
-    needs them goes first, the other modules that need them go last.
+    needs them goes first, the other modules that need them go last (``--no-loadscope-reorder``
+    keeps this order; xdist would otherwise sort the modules by their number of tests).
     """
     long: set[str] = set()
     for item in items:
