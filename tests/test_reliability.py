@@ -897,8 +897,11 @@ def point_folders() -> set[str]:
 def test_a_signal_during_a_sweep_is_one_line_and_leaves_a_whole_table(
     tmp_path: Path, signum: int, delay: float
 ) -> None:
-    # 9 points (about 10 s on one worker here), so that the signal at 6 s lands inside the sweep
-    file = tiny_sweep(tmp_path, '"regulator.rho" = [0.2, 0.3, 0.4]\nlearning.n_e = [20, 30, 40]')
+    # 9 points of 3 iterations (batched, about 15 s on one worker here), so that the signal at
+    # 6 s lands inside the sweep (with 1 iteration a fresh clone's sweep ended before it)
+    axes = '"regulator.rho" = [0.2, 0.3, 0.4]\nlearning.n_e = [20, 30, 40]\n'
+    axes += "learning.iterations = [3]"
+    file = tiny_sweep(tmp_path, axes)
     out = tmp_path / "out"
     before = point_folders()
     proc = started_sweep(file, out)
